@@ -233,7 +233,7 @@ pub fn run_map_site(
         .collect();
     let registrations = register_pairs(&prepared, &params.register, progress)?;
     let graph_started = Instant::now();
-    let result = assemble(&sim.site, &sim.scans, &registrations, params)?;
+    let result = assemble(&sim.site, &sim.scans, &prepared, &registrations, params)?;
     let assemble_ms = graph_started.elapsed().as_secs_f64() * 1e3;
     let time_ms = started.elapsed().as_secs_f64() * 1e3;
     let errors: Vec<(f64, f64)> =

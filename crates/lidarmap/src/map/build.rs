@@ -13,15 +13,21 @@
 //!    sensors) stays tractable without one (see BENCHMARKS.md).
 //! 3. Every `matched` pair with support ≥ `min_score` becomes an [`Edge`]: from = i, to = j,
 //!    confidence = its support, covariance = the registration's (x, y, θ) covariance in i's frame.
-//! 4. Check every loop ([`check_cycles`]): an edge that breaks the cycles it lies on is dropped
-//!    with the evidence.
+//! 4. Check every loop ([`check_cycles`](super::cycles::check_cycles)): the pairs at each sensor
+//!    vote on where it is, and an edge that loses the vote or breaks the cycles it lies on is
+//!    dropped with the evidence.
 //! 5. The tree. Without `[[pair]]`: the maximum-confidence spanning forest of the kept edges,
 //!    hung from the reference. With `[[pair]]` (the method's explicit tree): exactly those pairs,
 //!    in order; a pair that did not match or that the loop check dropped leaves its `to` — and
 //!    everything placed through it — not placed, with the reason. The other kept edges are loops.
 //! 6. Optimise every pose reached from the reference jointly over the kept edges ([`optimize`],
 //!    SE(2) least squares), starting from the poses composed along the tree.
-//! 7. Placements with their covariance and note; a sensor the kept edges do not connect to the
+//! 7. The free-space check of the map ([`verify`](super::verify)): every pair of placed sensors,
+//!    matched or not, at the relative pose the map gives it. Where some sensors' walls land in
+//!    space others saw as empty, the tree link between the most such conflicts is cut, with the
+//!    kept loops across the same split, and steps 4–7 run again without them (at most
+//!    `map.verify.max_rounds` times). A wrong pair that no loop can refute is caught here.
+//! 8. Placements with their covariance and note; a sensor the kept edges do not connect to the
 //!    reference is not placed, and its note says why (no pair matched, every pair dropped, or
 //!    linked only to sensors that are themselves cut off). Each placed sensor's cloud: its
 //!    points in the world frame at their true height z = h − d·cos θ·sin φ.
@@ -29,14 +35,17 @@
 //! A sensor is never placed at a guess: an unverified placement (one pair only, no loop through
 //! it) is kept but warned about.
 //!
-//! Complexity: n preparations + n(n−1)/2 registrations (the cost), then O(E·n) per cycle-check
-//! round and O((3n)³) per optimisation iteration.
+//! Complexity: n preparations + n(n−1)/2 registrations (the cost), then per round of step 7:
+//! O(E·n) per cycle-check round, O((3n)³) per optimisation iteration, and the consistency tests
+//! of the pairs whose relative pose moved (all n(n−1)/2 the first time, about 1 ms each).
 
+use super::cycles::check_cycles_excluding;
 use super::pose_graph::{
-    check_cycles, initial_poses, optimize, CycleParams, CycleReport, Edge, EdgeUse, OptimizeParams,
-    Optimized, PoseGraphError,
+    initial_poses, optimize, CycleParams, CycleReport, Edge, EdgeUse, OptimizeParams, Optimized,
+    PoseGraphError,
 };
 use super::site::{Site, SiteParams};
+use super::verify::{cuts, Verifier, VerifyParams};
 use super::{MergedMap, Placement, SensorCloud};
 use crate::geometry::{Point, Pose2};
 use crate::io::occupancy::OccupancyParams;
@@ -63,6 +72,8 @@ pub struct MapParams {
     pub cycles: CycleParams,
     /// The pose-graph optimisation.
     pub optimize: OptimizeParams,
+    /// The free-space check of every pair of placed sensors at its map pose.
+    pub verify: VerifyParams,
     /// The occupancy grid written as map.pgm + map.yaml.
     pub occupancy: OccupancyParams,
     /// The map.png picture.
@@ -77,6 +88,7 @@ impl Default for MapParams {
             min_score: 0.0,
             cycles: CycleParams::default(),
             optimize: OptimizeParams::default(),
+            verify: VerifyParams::default(),
             occupancy: OccupancyParams::default(),
             png: PngParams::default(),
             world_frame: "map".into(),
@@ -90,6 +102,7 @@ impl MapParams {
         check_closed("min_score", self.min_score, 0.0, 1.0)?;
         self.cycles.validate()?;
         self.optimize.validate()?;
+        self.verify.validate()?;
         self.occupancy.validate()?;
         self.png.validate()?;
         if self.world_frame.trim().is_empty() {
@@ -220,7 +233,7 @@ pub fn build_map(
     // 2. Register every pair in parallel.
     let registrations = register_pairs(&prepared, &params.register, progress)?;
     // 3.–7. The graph, the loop check, the tree, the optimisation, the placements.
-    assemble(site, scans, &registrations, params)
+    assemble(site, scans, &prepared, &registrations, params)
 }
 
 /// Registers every pair (a < b) of prepared scans in parallel, in the order (0, 1), (0, 2), …
@@ -246,44 +259,65 @@ pub fn register_pairs(
         .collect()
 }
 
-/// Steps 3–7 of the module docs from the pairs' registrations (any subset of the pairs, each at
+/// Steps 3–8 of the module docs from the pairs' registrations (any subset of the pairs, each at
 /// most once, a < b).
 pub fn assemble(
     site: &Site,
     scans: &[Scan],
+    prepared: &[PreparedScan],
     registrations: &[PairRegistration],
     params: &SiteParams,
 ) -> Result<MapResult, BuildError> {
     params.validate()?;
     let n = site.sensors.len();
-    if scans.len() != n {
+    if scans.len() != n || prepared.len() != n {
         return Err(BuildError::ScanCount {
             sensors: n,
-            scans: scans.len(),
+            scans: if scans.len() != n {
+                scans.len()
+            } else {
+                prepared.len()
+            },
         });
     }
     let root = site.reference;
     // 3. Edges from the matched pairs, weighted by their support.
     let graph = Graph::new(n, registrations, params.map.min_score);
-    // 4. Check every loop; drop the edges that break them.
-    let report = check_cycles(n, &graph.edges, &params.map.cycles)?;
-    // 5. The tree: the given pairs, or the maximum-confidence forest.
-    let plan = if site.pairs.is_empty() {
-        Plan::automatic(&report)
-    } else {
-        Plan::explicit(site, &graph, registrations, &report)
+    let mut verifier = Verifier::new(prepared, &params.register, &params.map.verify);
+    let mut cut: Vec<(usize, String)> = Vec::new();
+    let mut round = 0;
+    let (report, plan, optimized) = loop {
+        // 4. Check every loop (the vote at each sensor, then the cycles); drop what breaks them.
+        let report = check_cycles_excluding(n, &graph.edges, &cut, &params.map.cycles)?;
+        // 5. The tree: the given pairs, or the maximum-confidence forest.
+        let plan = if site.pairs.is_empty() {
+            Plan::automatic(&report)
+        } else {
+            Plan::explicit(site, &graph, registrations, &report)
+        };
+        // 6. Optimise every pose reached from the reference over the kept edges.
+        let initial = initial_poses(n, &graph.edges, &plan.tree, root);
+        let optimized = optimize(
+            n,
+            &graph.edges,
+            &plan.keep,
+            &initial,
+            root,
+            &params.map.optimize,
+        )?;
+        // 7. Every pair of placed sensors at its map pose: cut the links that contradict free
+        //    space, and go again.
+        if !params.map.verify.enabled || round == params.map.verify.max_rounds {
+            break (report, plan, optimized);
+        }
+        round += 1;
+        let cuts = cuts_for_conflicts(site, &graph, &plan, &mut verifier, &optimized);
+        if cuts.is_empty() {
+            break (report, plan, optimized);
+        }
+        cut.extend(cuts);
     };
-    // 6. Optimise every pose reached from the reference over the kept edges.
-    let initial = initial_poses(n, &graph.edges, &plan.tree, root);
-    let optimized = optimize(
-        n,
-        &graph.edges,
-        &plan.keep,
-        &initial,
-        root,
-        &params.map.optimize,
-    )?;
-    // 7. Placements, pair uses, clouds and warnings.
+    // 8. Placements, pair uses, clouds and warnings.
     let mut warnings = Vec::new();
     let placements = placements(site, &graph, &report, &plan, &optimized, &mut warnings);
     let pairs = pair_reports(site, registrations, &graph, &report, &plan, &placements);
@@ -303,6 +337,46 @@ pub fn assemble(
             3 * (optimized.edges_used + 1).saturating_sub(placed),
         ),
     })
+}
+
+/// Step 7: the kept edges to cut, with why, so that no two placed sensors contradict each other;
+/// empty when none do.
+fn cuts_for_conflicts(
+    site: &Site,
+    graph: &Graph,
+    plan: &Plan,
+    verifier: &mut Verifier,
+    optimized: &Optimized,
+) -> Vec<(usize, String)> {
+    let name = |i: usize| site.sensors[i].name.as_str();
+    let conflicts = verifier.conflicts(&optimized.world_from_sensor);
+    let n = site.sensors.len();
+    let mut cut = Vec::new();
+    for c in cuts(
+        n,
+        &graph.edges,
+        &plan.tree,
+        &plan.keep,
+        site.reference,
+        &conflicts,
+    ) {
+        let w = c.worst;
+        let other = if w.seer == w.a { w.b } else { w.a };
+        let why = format!(
+            "cut by the free-space check: it lies between {} pair{} of sensors that contradict \
+             each other, the worst {} with {:.1} m of its surface where {} saw free space \
+             ({:.0} % of what {} could see of it)",
+            c.conflicts,
+            if c.conflicts == 1 { "" } else { "s" },
+            name(other),
+            w.violate_m,
+            name(w.seer),
+            100.0 * w.ratio,
+            name(w.seer),
+        );
+        cut.extend(c.edges.into_iter().map(|k| (k, why.clone())));
+    }
+    cut
 }
 
 /// The matched pairs as pose-graph edges.
@@ -441,7 +515,7 @@ impl Plan {
     }
 }
 
-/// Step 7: every sensor's placement, or the reason it has none.
+/// Step 8: every sensor's placement, or the reason it has none.
 fn placements(
     site: &Site,
     graph: &Graph,
@@ -506,7 +580,7 @@ fn unplaced_reason(
     if edges.iter().all(|k| !plan.keep.contains(k)) {
         let others: Vec<String> = edges.iter().map(|&k| name(graph.other(k, i))).collect();
         return format!(
-            "every matched pair with it ({}) was dropped by the loop check",
+            "every matched pair with it ({}) was dropped by the loop check or cut by the free-space check",
             others.join(", ")
         );
     }

@@ -18,28 +18,35 @@
 //! over-confident registrations do not fail every loop.
 //!
 //! 1. Set malformed edges aside ([`Edge::check`]); floor every other covariance.
-//! 2. Build the maximum-confidence spanning forest of the remaining edges; each remaining edge
+//! 2. The vote at every sensor ([`consensus`](super::consensus)): grown from the best seed, each
+//!    sensor is placed where most of the confidence of its pairs to placed sensors agrees, and the
+//!    pairs that disagree are set aside. Wrong pairs scatter; right ones agree. This is what
+//!    keeps a cluster of wrong pairs that agree with each other from outvoting the right ones in
+//!    step 4's count (seen on a simulated 50-sensor floor: 15 wrong pairs at one sensor against
+//!    6 right ones, and 45 sensors misplaced without the vote).
+//! 3. Build the maximum-confidence spanning forest of the remaining edges; each remaining edge
 //!    outside it (a chord) closes one fundamental cycle: the chord, then the forest path back.
-//! 3. If every cycle is consistent, stop. Otherwise drop the edge that lies on the most
+//! 4. If every cycle is consistent, stop. Otherwise drop the edge that lies on the most
 //!    inconsistent cycles — ties: the larger share of its cycles inconsistent, then the lower
-//!    confidence, then the higher index (the edge Kruskal trusted least) — and go to 2. With one
+//!    confidence, then the higher index (the edge Kruskal trusted least) — and go to 3. With one
 //!    wrong edge, every broken cycle contains it, so it has the most.
-//! 4. Second chance: a dropped edge whose cycle through the final forest is consistent is kept
-//!    (a greedy drop can hit an innocent edge of a broken cycle).
-//! 5. Exchange: a dropped edge replaces a less trusted kept edge on its broken cycle when the
-//!    swap leaves every cycle consistent; then step 4 again, until nothing changes. Step 3's
+//! 5. Second chance: a dropped or outvoted edge whose cycle through the final forest is
+//!    consistent is kept (a greedy drop can hit an innocent edge of a broken cycle).
+//! 6. Exchange: a dropped edge replaces a less trusted kept edge on its broken cycle when the
+//!    swap leaves every cycle consistent; then step 5 again, until nothing changes. Step 4's
 //!    count of broken cycles is fooled where two wrong edges meet one sensor: both break the
 //!    cycles of the one right edge there, which then lies on more broken cycles than either
 //!    (seen on an earlier simulated floor: two false matches of 0.18 support outvoted a right
 //!    one of 0.24). Each swap raises the kept edges' total confidence, so the step ends.
 //!
 //! A single cycle cannot say which of its edges is wrong; then the lowest confidence decides.
-//! Complexity: O(E·n) per round for E edges, one round per dropped edge; step 5 tries each
-//! dropped edge against at most n edges of its cycle, O(E·n) each.
+//! Complexity: the vote O(n · Σᵥ deg(v)²); O(E·n) per round for E edges, one round per dropped
+//! edge; step 6 tries each dropped edge against at most n edges of its cycle, O(E·n) each.
 //!
 //! \[Smith 1990\] R. Smith, M. Self, P. Cheeseman, "Estimating uncertain spatial relationships in
 //! robotics", Autonomous Robot Vehicles, Springer, 1990.
 
+use super::consensus::{consensus, Rejection};
 use super::pose_graph::{
     floor_covariance, Edge, PoseGraphError, DEFAULT_MIN_SIGMA_DEG, DEFAULT_MIN_SIGMA_M,
     MIN_SIGMA_FLOOR,
@@ -145,7 +152,7 @@ pub struct CycleReport {
     pub components: Vec<usize>,
     /// The cycles of the kept loops, each consistent.
     pub cycles: Vec<CycleCheck>,
-    /// Dropped edges kept again by the second chance or the exchange (steps 4 and 5).
+    /// Dropped edges kept again by the second chance or the exchange (steps 5 and 6).
     pub readmitted: Vec<usize>,
     /// Forests built (one more than the edges dropped by the rounds) [-].
     pub rounds: usize,
@@ -204,8 +211,20 @@ pub fn check_cycles(
     edges: &[Edge],
     params: &CycleParams,
 ) -> Result<CycleReport, PoseGraphError> {
+    check_cycles_excluding(n, edges, &[], params)
+}
+
+/// [`check_cycles`] with some edges left out from the start: each `(edge, reason)` comes out
+/// [`EdgeUse::Dropped`] with that reason and takes no part in any step (the map's free-space
+/// check cuts edges this way).
+pub fn check_cycles_excluding(
+    n: usize,
+    edges: &[Edge],
+    excluded: &[(usize, String)],
+    params: &CycleParams,
+) -> Result<CycleReport, PoseGraphError> {
     params.validate()?;
-    // 1. Set malformed edges aside; floor every other covariance.
+    // 1. Set malformed and excluded edges aside; floor every other covariance.
     let mut edge_use: Vec<Option<EdgeUse>> = edges
         .iter()
         .map(|e| {
@@ -215,25 +234,58 @@ pub fn check_cycles(
             })
         })
         .collect();
+    for (k, reason) in excluded {
+        if let Some(slot) = edge_use.get_mut(*k).filter(|u| u.is_none()) {
+            *slot = Some(EdgeUse::Dropped {
+                reason: reason.clone(),
+            });
+        }
+    }
     let measured = floored(edges, &edge_use, params);
-    // 2.–3. Forest, fundamental cycles, drop the edge most to blame, until all are consistent.
+    // 2. The vote at every sensor: set aside the edges that lose it.
+    let outvoted: Vec<(usize, String)> = consensus(n, edges, &measured, params.chi2_threshold)
+        .iter()
+        .map(|r| (r.edge, outvoted_reason(r, &edges[r.edge])))
+        .collect();
+    for (k, reason) in &outvoted {
+        edge_use[*k] = Some(EdgeUse::Dropped {
+            reason: reason.clone(),
+        });
+    }
+    // 3.–4. Forest, fundamental cycles, drop the edge most to blame, until all are consistent.
     let mut rounds = Rounds::run(n, edges, &measured, &edge_use, params);
     for (k, reason) in &rounds.dropped {
         edge_use[*k] = Some(EdgeUse::Dropped {
             reason: reason.clone(),
         });
     }
-    // 4. Second chance for the dropped edges against the final forest.
+    rounds.dropped.splice(0..0, outvoted);
+    // 5. Second chance for the dropped edges against the final forest.
     let mut readmitted = Vec::new();
-    for &(k, _) in &rounds.dropped {
-        let cycle = close_cycle(k, edges, &measured, &rounds.forest, params);
-        if let Some(cycle) = cycle.filter(|c| c.consistent) {
-            edge_use[k] = None;
-            readmitted.push(k);
+    for (k, reason) in &mut rounds.dropped {
+        let Some(cycle) = close_cycle(*k, edges, &measured, &rounds.forest, params) else {
+            continue;
+        };
+        if cycle.consistent {
+            edge_use[*k] = None;
+            readmitted.push(*k);
             rounds.cycles.push(cycle);
+        } else if reason.starts_with(OUTVOTED) {
+            // The vote's evidence, and the cycle's.
+            let off = cycle.error.target_from_source;
+            *reason = format!(
+                "{reason}; its cycle through the kept pairs is {:.2} m / {:.1}° off (χ² = {:.1} > {})",
+                off.translation().norm(),
+                off.theta.abs().to_degrees(),
+                cycle.chi2,
+                params.chi2_threshold,
+            );
+            edge_use[*k] = Some(EdgeUse::Dropped {
+                reason: reason.clone(),
+            });
         }
     }
-    // 5. Exchange a dropped edge for a less trusted one it contradicts, while that helps.
+    // 6. Exchange a dropped edge for a less trusted one it contradicts, while that helps.
     if let Some(exchanged) = exchange(n, edges, &measured, &edge_use, &rounds, params) {
         for (k, reason) in exchanged.dropped {
             edge_use[k] = Some(EdgeUse::Dropped { reason });
@@ -263,6 +315,23 @@ pub fn check_cycles(
     })
 }
 
+/// How the reason of an edge that lost the vote at a sensor starts.
+const OUTVOTED: &str = "outvoted at its";
+
+/// Why an edge lost the vote (step 2).
+fn outvoted_reason(r: &Rejection, edge: &Edge) -> String {
+    format!(
+        "{OUTVOTED} {} sensor: {} other pair{} (confidence {:.2}) agree on a pose {:.2} m / {:.1}° \
+         from the one it gives",
+        if r.sensor == edge.from { "first" } else { "second" },
+        r.winners,
+        if r.winners == 1 { "" } else { "s" },
+        r.support,
+        r.off.0,
+        r.off.1.to_degrees(),
+    )
+}
+
 /// Every usable edge's measurement with its floored covariance (`None` for malformed edges).
 fn floored(
     edges: &[Edge],
@@ -282,7 +351,7 @@ fn floored(
         .collect()
 }
 
-/// Steps 2–3: the state once every fundamental cycle is consistent.
+/// Steps 3–4: the state once every fundamental cycle is consistent.
 struct Rounds {
     /// The final spanning forest (ascending edge indices) …
     tree: Vec<usize>,
@@ -329,7 +398,7 @@ impl Rounds {
     }
 }
 
-/// What step 5 changed: the final forest and its cycles, the edges it dropped (with why) and the
+/// What step 6 changed: the final forest and its cycles, the edges it dropped (with why) and the
 /// dropped edges it kept again.
 struct Exchanged {
     tree: Vec<usize>,
@@ -338,7 +407,7 @@ struct Exchanged {
     restored: Vec<usize>,
 }
 
-/// Step 5: swaps of a dropped edge for a less trusted kept edge on its broken cycle that leave
+/// Step 6: swaps of a dropped edge for a less trusted kept edge on its broken cycle that leave
 /// every cycle consistent, and readmissions after them; `None` when nothing changes.
 fn exchange(
     n: usize,

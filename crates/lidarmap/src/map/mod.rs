@@ -5,12 +5,14 @@
 //! height is known: x, y horizontal [m], z up from the floor [m].
 
 pub mod build;
+mod consensus;
 pub mod cycles;
 pub mod outputs;
 pub mod pose_graph;
 pub mod simulated;
 pub mod site;
 pub mod tree;
+pub mod verify;
 
 pub use build::{
     assemble, build_map, register_pairs, BuildError, MapParams, MapResult, PairRegistration,

@@ -13,7 +13,7 @@ use lidarmap::map::{
     assemble, build_map, load_site, parse_site, placement_errors, register_pairs, simulate_site,
     write_outputs, MapResult, PairUse, SimulateOptions, SimulatedSite, Site, SiteError, TreePair,
 };
-use lidarmap::register::{prepare, Status};
+use lidarmap::register::{prepare, PreparedScan, Status};
 use lidarmap::render::{sensor_colour, PngLayout};
 use lidarmap::scan::Scan;
 use lidarmap::sim::{Cell, Circle, MapMetadata, OccupancyGrid, Scenario, World, WorldKind};
@@ -236,9 +236,17 @@ fn sensor_in_a_separate_room_is_not_placed_and_says_why() {
 }
 
 /// The office's four sensors registered once: every pair matches (the fixture relies on it).
-fn office() -> &'static (SimulatedSite, Vec<lidarmap::map::PairRegistration>) {
-    static REGISTERED: OnceLock<(SimulatedSite, Vec<lidarmap::map::PairRegistration>)> =
-        OnceLock::new();
+fn office() -> &'static (
+    SimulatedSite,
+    Vec<PreparedScan>,
+    Vec<lidarmap::map::PairRegistration>,
+) {
+    type Registered = (
+        SimulatedSite,
+        Vec<PreparedScan>,
+        Vec<lidarmap::map::PairRegistration>,
+    );
+    static REGISTERED: OnceLock<Registered> = OnceLock::new();
     REGISTERED.get_or_init(|| {
         let sim = simulate(&WorldKind::Office.scenario(), false);
         let params = &sim.site.params.register;
@@ -250,13 +258,13 @@ fn office() -> &'static (SimulatedSite, Vec<lidarmap::map::PairRegistration>) {
             .map(|(s, scan)| prepare(scan, &s.mount(), params))
             .collect();
         let registrations = register_pairs(&prepared, params, &no_progress).unwrap();
-        (sim, registrations)
+        (sim, prepared, registrations)
     })
 }
 
 #[test]
 fn wrong_pair_in_an_explicit_tree_is_dropped_by_the_loop_check_not_used() {
-    let (sim, registrations) = office();
+    let (sim, prepared, registrations) = office();
     assert!(registrations
         .iter()
         .all(|r| r.registration.status == Status::Matched));
@@ -268,14 +276,14 @@ fn wrong_pair_in_an_explicit_tree_is_dropped_by_the_loop_check_not_used() {
         TreePair { from: 0, to: 1 },
     ];
     // As registered, the tree places everyone.
-    let honest = assemble(&site, &sim.scans, registrations, &site.params).unwrap();
+    let honest = assemble(&site, &sim.scans, prepared, registrations, &site.params).unwrap();
     assert!(misplaced(&honest, sim).is_empty(), "{}", explain(&honest));
     // West → north replaced by a pose 1 m and 10° off, still `matched` with its support.
     let mut doctored = registrations.clone();
     let west_north = doctored.iter_mut().find(|r| (r.a, r.b) == (0, 1)).unwrap();
     let truth = west_north.registration.a_from_b.unwrap();
     west_north.registration.a_from_b = Some(truth * Pose2::new(1.0, 0.0, 10f64.to_radians()));
-    let result = assemble(&site, &sim.scans, &doctored, &site.params).unwrap();
+    let result = assemble(&site, &sim.scans, prepared, &doctored, &site.params).unwrap();
     let pair = result
         .pairs
         .iter()
@@ -308,8 +316,56 @@ fn wrong_pair_in_an_explicit_tree_is_dropped_by_the_loop_check_not_used() {
     // Without a tree the loops place north through its honest pairs instead.
     let mut free = site.clone();
     free.pairs.clear();
-    let result = assemble(&free, &sim.scans, &doctored, &free.params).unwrap();
+    let result = assemble(&free, &sim.scans, prepared, &doctored, &free.params).unwrap();
     assert!(misplaced(&result, sim).is_empty(), "{}", explain(&result));
+}
+
+#[test]
+fn a_sensor_placed_by_one_wrong_pair_is_cut_off_by_the_free_space_check() {
+    // North keeps one matched pair only, west – north, and that one is wrong: 3 m off and
+    // turned 90°. No loop can refute it; the walls it puts north's scan on lie where west, east
+    // and south saw free space.
+    let (sim, prepared, registrations) = office();
+    let mut doctored = registrations.clone();
+    for r in doctored.iter_mut().filter(|r| r.b == 1 || r.a == 1) {
+        if (r.a, r.b) == (0, 1) {
+            let truth = r.registration.a_from_b.unwrap();
+            r.registration.a_from_b = Some(truth * Pose2::new(3.0, 0.0, 90f64.to_radians()));
+        } else {
+            r.registration.status = Status::NoMatch;
+            r.registration.a_from_b = None;
+        }
+    }
+    let site = &sim.site;
+    let result = assemble(site, &sim.scans, prepared, &doctored, &site.params).unwrap();
+    let pair = result
+        .pairs
+        .iter()
+        .find(|p| (p.a.as_str(), p.b.as_str()) == ("west", "north"))
+        .unwrap();
+    let PairUse::Dropped(why) = &pair.use_ else {
+        panic!("{}", explain(&result))
+    };
+    assert!(why.starts_with("cut by the free-space check"), "{why}");
+    assert!(why.contains(" m of its surface where "), "{why}");
+    assert_eq!(result.map.placements[1].world_from_sensor, None);
+    // The other three stand, at the truth.
+    let bad = misplaced(&result, sim);
+    assert_eq!(bad.len(), 1, "{bad:#?}");
+    assert!(bad[0].starts_with("north: not placed"), "{bad:#?}");
+    // Without the check the wrong pair places north, 3 m off.
+    let mut unchecked = site.clone();
+    unchecked.params.map.verify.enabled = false;
+    let result = assemble(
+        &unchecked,
+        &sim.scans,
+        prepared,
+        &doctored,
+        &unchecked.params,
+    )
+    .unwrap();
+    let north = placement_errors(&result.map, result.reference, &sim.world_from_sensor)[1];
+    assert!(north.is_some_and(|(dt, _)| dt > 2.0), "{north:?}");
 }
 
 /// Issue #3, seen on an earlier design of the simulated floor: two false matches at one sensor (2–4, 2–5, support

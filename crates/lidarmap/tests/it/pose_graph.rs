@@ -165,9 +165,20 @@ fn triangle_edge_one_metre_off_is_dropped_with_its_error() {
     let EdgeUse::Dropped { reason } = &report.edge_use[2] else {
         unreachable!()
     };
-    // Around the cycle the error is exactly the 1 m shift, no rotation.
-    assert!(reason.contains("breaks 1 of 1"), "{reason}");
-    assert!(reason.contains("1.00 m / 0.0°"), "{reason}");
+    // At sensor 2 the two predictions differ by exactly the 1 m shift, no rotation, and so
+    // does the cycle through the kept pairs.
+    assert!(
+        reason.starts_with("outvoted at its second sensor: 1 other pair (confidence 0.80)"),
+        "{reason}"
+    );
+    assert!(
+        reason.contains("agree on a pose 1.00 m / 0.0° from the one it gives"),
+        "{reason}"
+    );
+    assert!(
+        reason.contains("its cycle through the kept pairs is 1.00 m / 0.0° off"),
+        "{reason}"
+    );
     // One cycle cannot tell which edge is wrong: the least trusted one goes.
     let mut trusted = edges;
     trusted[2].confidence = 0.95;
@@ -251,7 +262,8 @@ fn two_edge_cycle_passes_at_three_sigma_and_fails_at_five() {
 fn wrong_leaf_edge_is_told_from_its_neighbour_by_the_share_of_broken_cycles() {
     // Forest: 0 —w— 1 —e— 2, and 2 — 3, 2 — 4. The wrong w and the innocent e both lie on the
     // three broken cycles of the chords 0–2, 0–3, 0–4, and e is trusted less; but e also lies on
-    // the consistent cycles of 1–3 and 1–4, so w (3 of 3 broken) goes before e (3 of 5).
+    // the consistent cycles of 1–3 and 1–4. A count of broken cycles alone cannot tell them
+    // apart; the vote at sensor 1 does: its three other pairs agree on one pose and w does not.
     let world = [
         Pose2::IDENTITY,
         Pose2::new(3.0, 0.0, 0.5),
@@ -272,9 +284,13 @@ fn wrong_leaf_edge_is_told_from_its_neighbour_by_the_share_of_broken_cycles() {
     let EdgeUse::Dropped { reason } = &report.edge_use[0] else {
         panic!("{:?}", report.edge_use)
     };
-    assert!(reason.starts_with("breaks 3 of 3 cycles"), "{reason}");
+    assert!(
+        reason.starts_with("outvoted at its first sensor: 3 other pairs (confidence 1.90)"),
+        "{reason}"
+    );
     assert_eq!(report.kept, (1..edges.len()).collect::<Vec<_>>());
-    assert_eq!((report.rounds, report.readmitted.len()), (2, 0));
+    // The vote left nothing for the cycle rounds to drop or take back.
+    assert_eq!((report.rounds, report.readmitted.len()), (1, 0));
 }
 
 /// A dense random graph: `n` sensors in a 20 m square, every pair measured with noise half the
@@ -328,8 +344,9 @@ fn wrong_edge_in_dense_random_graph_is_the_one_dropped() {
 
 #[test]
 fn several_trusted_wrong_edges_are_all_dropped_and_only_they() {
-    // Ten wrong edges, all most trusted so the first forest holds them: the greedy rounds drop
-    // innocent edges on the way, and the second chance must take those back.
+    // Ten wrong edges, all most trusted so the first forest holds them: a greedy count of broken
+    // cycles drops innocent edges on the way (the second chance used to take those back); the
+    // vote at each sensor sets exactly the wrong ones aside.
     let mut rng = ChaCha8Rng::seed_from_u64(SEED + 1);
     let (_, mut edges) = random_graph(20, &mut rng);
     let mut wrong: Vec<usize> = (0..10).map(|_| rng.random_range(0..edges.len())).collect();
@@ -344,11 +361,69 @@ fn several_trusted_wrong_edges_are_all_dropped_and_only_they() {
         .filter(|&k| matches!(report.edge_use[k], EdgeUse::Dropped { .. }))
         .collect();
     assert_eq!(dropped, wrong, "readmitted {:?}", report.readmitted);
-    assert!(
-        !report.readmitted.is_empty(),
-        "the second chance was not needed"
-    );
+    for &k in &wrong {
+        let EdgeUse::Dropped { reason } = &report.edge_use[k] else {
+            unreachable!()
+        };
+        assert!(reason.starts_with("outvoted at its"), "{k}: {reason}");
+    }
+    assert_eq!((report.rounds, report.readmitted.len()), (1, 0));
     assert!(report.cycles.iter().all(|c| c.consistent));
+}
+
+#[test]
+fn scattered_wrong_edges_that_outweigh_the_right_ones_in_sum_lose_the_vote() {
+    // Issue #3, as seen on the simulated 50-sensor floor: sensor 0 (a small alcove) has six
+    // right pairs and fifteen wrong ones. The wrong ones are weaker each but heavier in sum
+    // (15 × 0.25 > 6 × 0.45), and they come in five clusters of three that agree with each
+    // other (three sensors that see the same corner fit the alcove the same wrong way). Every
+    // cycle through a cluster and a right pair breaks; counting broken cycles blamed the right
+    // pairs and misplaced everything around sensor 0.
+    let mut rng = ChaCha8Rng::seed_from_u64(SEED + 2);
+    let (world, mut edges) = random_graph(22, &mut rng);
+    // Keep the pairs among the other sensors only where they are near each other (a floor, not
+    // a clique), and rebuild sensor 0's pairs from scratch.
+    edges.retain(|e| {
+        e.from != 0 && (world[e.from].translation() - world[e.to].translation()).norm() < 12.0
+    });
+    let mut right = Vec::new();
+    for to in 1..=6 {
+        let mut e = exact_edge(&world, 0, to, 0.45);
+        e.from_to = perturb(e.from_to, 0.01, 0.15, &mut rng);
+        e.covariance = covariance(0.02, 0.3);
+        right.push(edges.len());
+        edges.push(e);
+    }
+    let mut wrong = Vec::new();
+    for cluster in 0..5 {
+        // Where this cluster puts sensor 0: metres away and turned by a right angle or two.
+        let turn = if cluster % 2 == 0 { 90.0 } else { 180.0 };
+        let misplaced = world[0]
+            * Pose2::new(
+                4.0 + 2.0 * cluster as f64,
+                -3.0 + cluster as f64,
+                f64::to_radians(turn),
+            );
+        for j in 0..3 {
+            let to = 7 + 3 * cluster + j;
+            let mut e = edge(0, to, misplaced.inverse() * world[to], 0.25);
+            e.from_to = perturb(e.from_to, 0.01, 0.15, &mut rng);
+            e.covariance = covariance(0.02, 0.3);
+            wrong.push(edges.len());
+            edges.push(e);
+        }
+    }
+    let report = check_cycles(22, &edges, &CycleParams::default()).unwrap();
+    let dropped: Vec<usize> = (0..edges.len())
+        .filter(|&k| matches!(report.edge_use[k], EdgeUse::Dropped { .. }))
+        .collect();
+    assert_eq!(dropped, wrong, "{:?}", &report.edge_use[right[0]..]);
+    assert!(right.iter().all(|k| report.kept.contains(k)));
+    // And so the first guess along the forest puts sensor 0 where it is.
+    let poses = initial_poses(22, &edges, &report.tree, 1);
+    let world_from_1 = world[1];
+    let guess = world_from_1 * poses[0].unwrap();
+    assert_pose_eq(guess, world[0], 0.1, "sensor 0");
 }
 
 /// Eight poses on a circle of radius 5 m, each facing along it.

@@ -1,0 +1,350 @@
+//! Consensus: which pairwise registrations agree on where each sensor is, decided by a vote at
+//! every sensor before any cycle is tested.
+//!
+//! Inputs: `n` sensors, the pairwise [`Edge`]s with their floored covariances as
+//! [`UncertainPose`]s (`None` for an edge not to use), and the χ² threshold of the cycle check.
+//! Output: the edges the consensus rejects, each with the sensor where it lost the vote and how
+//! far off it put that sensor.
+//!
+//! Why: a wrong registration that happens to agree with another wrong one (a small alcove that
+//! looks like three places of a floor, say) breaks many cycles of the right edges around it, and a
+//! greedy "drop the edge on the most broken cycles" then blames the right edges. Seen on a
+//! simulated 50-sensor floor: 15 wrong pairs at one sensor, in clusters of 2–3 that agree with
+//! each other, against 6 right pairs that agree on one pose; the cycle rounds dropped the right
+//! ones and 45 sensors came out off. The right edges at a sensor agree on one pose; wrong ones
+//! scatter. So let the edges vote, sensor by sensor.
+//!
+//! 1. Grow a placement from a seed sensor, pose I. Every edge from a placed sensor u to an
+//!    unplaced v predicts v's pose, world_from_v = world_from_u · u_from_v, with covariance by
+//!    compounding ([`UncertainPose::compose`]).
+//! 2. Two predictions of v agree when their difference e = (Δx, Δy, wrap Δθ) has
+//!    eᵀ(Σ₁ + Σ₂)⁻¹e ≤ the χ² threshold. The support of a prediction is the total confidence of
+//!    the predictions that agree with it (itself included); the winning cluster is the agreeing
+//!    set of the best-supported one, and its margin is its support minus the best support among
+//!    the predictions outside it.
+//! 3. Place next the sensor whose vote is safest: the largest margin minus the confidence of its
+//!    edges to sensors not yet placed (which could still overturn the vote). Ties: the larger
+//!    support, then the lower index. It goes to the confidence-weighted mean of its winning
+//!    cluster (covariance: that of the cluster's most trusted member); the predictions outside
+//!    the cluster are rejected.
+//! 4. When no unplaced sensor has a prediction, the component is done. Every sensor of a
+//!    component is tried as the seed; the growth that accepts the most total confidence wins
+//!    (ties: the lower seed), as a wrong seed edge would cost its growth the edges that
+//!    contradict it.
+//!
+//! Every edge is judged once, when its second sensor is placed. The accepted edges still go
+//! through the cycle rounds ([`check_cycles`](super::cycles::check_cycles)): agreement of two
+//! predictions at one sensor is weaker than a consistent cycle through the final forest, and a
+//! rejected edge gets its second chance there.
+//!
+//! Complexity: per seed, every pair of predictions at a sensor is tested once, O(Σᵥ deg(v)²),
+//! and each placement re-decides only the sensors that gained a prediction, O(deg(v)²) each; n
+//! seeds in all, O(n · Σᵥ deg(v)²) ≈ 50 · 20,000 tests for a 50-sensor site.
+
+use super::cycles::UncertainPose;
+use super::pose_graph::Edge;
+use crate::geometry::{angle_diff, Pose2};
+use nalgebra::Vector3;
+use std::cmp::Ordering;
+
+/// An edge the consensus left out.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Rejection {
+    /// The edge.
+    pub edge: usize,
+    /// The sensor whose vote it lost.
+    pub sensor: usize,
+    /// Where it put that sensor, relative to where the winners placed it: distance [m] and
+    /// heading difference [rad].
+    pub off: (f64, f64),
+    /// Edges in the winning cluster [-].
+    pub winners: usize,
+    /// Their total confidence [-].
+    pub support: f64,
+}
+
+/// The edges that lose the vote at their sensor in the best growth of each component (see the
+/// module docs), in edge order.
+pub(super) fn consensus(
+    n: usize,
+    edges: &[Edge],
+    measured: &[Option<UncertainPose>],
+    chi2_threshold: f64,
+) -> Vec<Rejection> {
+    let mut incident = vec![Vec::new(); n];
+    for (k, e) in edges.iter().enumerate() {
+        if measured[k].is_some() {
+            incident[e.from].push(k);
+            incident[e.to].push(k);
+        }
+    }
+    let sites = Sites {
+        edges,
+        measured,
+        incident: &incident,
+        chi2_threshold,
+    };
+    let mut seen = vec![false; n];
+    let mut rejected = Vec::new();
+    for start in 0..n {
+        if seen[start] || incident[start].is_empty() {
+            continue;
+        }
+        let component = sites.component(start);
+        for &v in &component {
+            seen[v] = true;
+        }
+        let best = component
+            .iter()
+            .map(|&seed| sites.grow(seed))
+            .reduce(|best, g| if g.accepted > best.accepted { g } else { best });
+        rejected.extend(best.map(|g| g.rejected).unwrap_or_default());
+    }
+    rejected.sort_by_key(|r| r.edge);
+    rejected
+}
+
+/// The graph the growths walk.
+struct Sites<'a> {
+    edges: &'a [Edge],
+    measured: &'a [Option<UncertainPose>],
+    /// The usable edges at every sensor.
+    incident: &'a [Vec<usize>],
+    chi2_threshold: f64,
+}
+
+/// The outcome of one growth.
+struct Growth {
+    /// Total confidence of the accepted edges [-].
+    accepted: f64,
+    rejected: Vec<Rejection>,
+}
+
+/// The predictions of one unplaced sensor's pose.
+#[derive(Default)]
+struct Votes {
+    /// (edge, predicted world_from_sensor) in arrival order.
+    predictions: Vec<(usize, UncertainPose)>,
+    /// `agree[i * stride + j]`: predictions i and j agree; `stride` = the sensor's degree.
+    agree: Vec<bool>,
+    stride: usize,
+    /// The current decision, `None` until recomputed after a new prediction.
+    decision: Option<Decision>,
+}
+
+/// The vote's outcome at one sensor.
+#[derive(Clone, Copy)]
+struct Decision {
+    /// The best-supported prediction.
+    leader: usize,
+    support: f64,
+    margin: f64,
+}
+
+impl Sites<'_> {
+    /// Every sensor reached from `start` over usable edges, ascending.
+    fn component(&self, start: usize) -> Vec<usize> {
+        let mut seen = vec![false; self.incident.len()];
+        let mut stack = vec![start];
+        seen[start] = true;
+        while let Some(u) = stack.pop() {
+            for &k in &self.incident[u] {
+                let v = self.other(k, u);
+                if !seen[v] {
+                    seen[v] = true;
+                    stack.push(v);
+                }
+            }
+        }
+        (0..seen.len()).filter(|&v| seen[v]).collect()
+    }
+
+    fn other(&self, k: usize, u: usize) -> usize {
+        let e = &self.edges[k];
+        if e.from == u {
+            e.to
+        } else {
+            e.from
+        }
+    }
+
+    /// Steps 1–3 from `seed`.
+    fn grow(&self, seed: usize) -> Growth {
+        let n = self.incident.len();
+        let mut placed = vec![false; n];
+        let mut votes: Vec<Votes> = (0..n).map(|_| Votes::default()).collect();
+        // The confidence of each sensor's edges to sensors not yet placed.
+        let mut pending: Vec<f64> = (0..n)
+            .map(|v| {
+                self.incident[v]
+                    .iter()
+                    .map(|&k| self.edges[k].confidence)
+                    .sum()
+            })
+            .collect();
+        let mut growth = Growth {
+            accepted: 0.0,
+            rejected: Vec::new(),
+        };
+        let mut next = Some((
+            seed,
+            UncertainPose {
+                target_from_source: Pose2::IDENTITY,
+                covariance: nalgebra::Matrix3::zeros(),
+            },
+        ));
+        while let Some((u, world_from_u)) = next {
+            placed[u] = true;
+            for &k in &self.incident[u] {
+                let v = self.other(k, u);
+                if placed[v] {
+                    continue;
+                }
+                pending[v] -= self.edges[k].confidence;
+                let Some(measured) = self.measured[k] else {
+                    continue;
+                };
+                let u_from_v = if self.edges[k].from == u {
+                    measured
+                } else {
+                    measured.inverse()
+                };
+                self.add_vote(&mut votes[v], v, k, world_from_u.compose(&u_from_v));
+            }
+            next = self.choose(&mut votes, &placed, &pending).map(|v| {
+                let world_from_v = self.settle(&votes[v], v, &mut growth);
+                (v, world_from_v)
+            });
+        }
+        growth
+    }
+
+    /// Adds a prediction and its agreement with the earlier ones; the decision must be redone.
+    fn add_vote(&self, votes: &mut Votes, v: usize, edge: usize, predicted: UncertainPose) {
+        let degree = self.incident[v].len();
+        if votes.stride == 0 {
+            votes.stride = degree;
+            votes.agree = vec![false; degree * degree];
+        }
+        let j = votes.predictions.len();
+        for i in 0..j {
+            let agree = agree(&votes.predictions[i].1, &predicted, self.chi2_threshold);
+            votes.agree[i * votes.stride + j] = agree;
+            votes.agree[j * votes.stride + i] = agree;
+        }
+        votes.agree[j * votes.stride + j] = true;
+        votes.predictions.push((edge, predicted));
+        votes.decision = None;
+    }
+
+    /// Step 3: the unplaced sensor with the safest vote; `None` when none has a prediction.
+    fn choose(&self, votes: &mut [Votes], placed: &[bool], pending: &[f64]) -> Option<usize> {
+        let mut best: Option<(usize, f64, f64)> = None;
+        for v in 0..votes.len() {
+            if placed[v] || votes[v].predictions.is_empty() {
+                continue;
+            }
+            let decision = match votes[v].decision {
+                Some(d) => d,
+                None => {
+                    let d = self.decide(&votes[v]);
+                    votes[v].decision = Some(d);
+                    d
+                }
+            };
+            let safety = decision.margin - pending[v];
+            let better = best.is_none_or(|(_, s, support)| match safety.total_cmp(&s) {
+                Ordering::Equal => decision.support > support,
+                order => order == Ordering::Greater,
+            });
+            if better {
+                best = Some((v, safety, decision.support));
+            }
+        }
+        best.map(|(v, _, _)| v)
+    }
+
+    /// Step 2 at one sensor.
+    fn decide(&self, votes: &Votes) -> Decision {
+        let p = votes.predictions.len();
+        let confidence = |i: usize| self.edges[votes.predictions[i].0].confidence;
+        let agrees = |i: usize, j: usize| votes.agree[i * votes.stride + j];
+        let support_among = |i: usize, keep: &dyn Fn(usize) -> bool| -> f64 {
+            (0..p)
+                .filter(|&j| keep(j) && agrees(i, j))
+                .map(confidence)
+                .sum()
+        };
+        let mut leader = 0;
+        let mut support = f64::NEG_INFINITY;
+        for i in 0..p {
+            let s = support_among(i, &|_| true);
+            if s > support {
+                (leader, support) = (i, s);
+            }
+        }
+        let outside = |j: usize| !agrees(leader, j);
+        let rival = (0..p)
+            .filter(|&i| outside(i))
+            .map(|i| support_among(i, &outside))
+            .fold(0.0, f64::max);
+        Decision {
+            leader,
+            support,
+            margin: support - rival,
+        }
+    }
+
+    /// Places sensor `v` at its winning cluster's weighted mean, accepting the cluster and
+    /// rejecting the rest; returns world_from_v.
+    fn settle(&self, votes: &Votes, v: usize, growth: &mut Growth) -> UncertainPose {
+        let decision = votes.decision.unwrap_or_else(|| self.decide(votes));
+        let leader = decision.leader;
+        let winners: Vec<usize> = (0..votes.predictions.len())
+            .filter(|&j| votes.agree[leader * votes.stride + j])
+            .collect();
+        let reference = votes.predictions[leader].1.target_from_source;
+        let (mut sum_w, mut x, mut y, mut dtheta) = (0.0, 0.0, 0.0, 0.0);
+        let mut trusted = winners[0];
+        for &j in &winners {
+            let (k, predicted) = &votes.predictions[j];
+            let w = self.edges[*k].confidence.max(f64::MIN_POSITIVE);
+            let p = predicted.target_from_source;
+            sum_w += w;
+            x += w * p.x;
+            y += w * p.y;
+            dtheta += w * angle_diff(p.theta, reference.theta);
+            if self.edges[*k].confidence > self.edges[votes.predictions[trusted].0].confidence {
+                trusted = j;
+            }
+            growth.accepted += self.edges[*k].confidence;
+        }
+        let world_from_v = Pose2::new(x / sum_w, y / sum_w, reference.theta + dtheta / sum_w);
+        for (j, (k, predicted)) in votes.predictions.iter().enumerate() {
+            if votes.agree[leader * votes.stride + j] {
+                continue;
+            }
+            let (dt, dr) = predicted.target_from_source.distance_to(&world_from_v);
+            growth.rejected.push(Rejection {
+                edge: *k,
+                sensor: v,
+                off: (dt, dr),
+                winners: winners.len(),
+                support: decision.support,
+            });
+        }
+        UncertainPose {
+            target_from_source: world_from_v,
+            covariance: votes.predictions[trusted].1.covariance,
+        }
+    }
+}
+
+/// Whether two predictions of one pose agree within the χ² threshold (step 2).
+fn agree(a: &UncertainPose, b: &UncertainPose, chi2_threshold: f64) -> bool {
+    let (pa, pb) = (a.target_from_source, b.target_from_source);
+    let e = Vector3::new(pb.x - pa.x, pb.y - pa.y, angle_diff(pb.theta, pa.theta));
+    (a.covariance + b.covariance)
+        .cholesky()
+        .is_some_and(|c| e.dot(&c.solve(&e)) <= chi2_threshold)
+}

@@ -1,0 +1,415 @@
+//! Map-level free-space check: every pair of placed sensors, registered as a match or not, must be
+//! consistent at the relative pose the map gives it; links that make two sensors contradict each
+//! other are cut.
+//!
+//! Inputs: the prepared scans, the map's world_from_sensor (`None`: not placed), the kept edges
+//! with their confidences. Outputs: the [`Conflict`]s, and the [`Cut`]s of kept edges that separate
+//! them ([`cuts`]).
+//!
+//! The method rejects a hypothesis that puts one sensor's walls in space the other saw as empty
+//! (§3.5), but only for the pair registered. A map composes pairs, and a wrong pair that the loop
+//! check cannot refute (it closes no cycle, or the cycles it closes run through other wrong
+//! pairs) places a sensor, or a whole group hung from it, where sensors it was never paired with
+//! saw free space. So:
+//!
+//! 1. For every pair (a, b) of placed sensors, a_from_b = world_from_a⁻¹ · world_from_b, run the
+//!    strict consistency test ([`consistency_at`]) in both directions. The pair conflicts when in
+//!    one direction at least `min_violation_m` of surface lies in the other's free space and that
+//!    is more than `min_violation_ratio` of what the other sensor could see. At the true poses of
+//!    the simulated sites the worst pair of 1,225 has 0.27 m in free space (a grazing wall); a
+//!    misplaced group has dozens of pairs at 1–2 m and 20–100 %.
+//! 2. Blame the links. Every tree edge (of the spanning tree the map was composed along, hung from
+//!    the reference) splits the placed sensors into its subtree and the rest; count the conflicts
+//!    it lies between (one sensor on each side). A wrong link hangs a whole group where it does
+//!    not belong, and every conflict of that group lies across it, while a right link inside the
+//!    group or outside it separates only some. Cut the tree edge between the most conflicts
+//!    (ties: the least total confidence crossing) together with every kept loop edge across the
+//!    same split, set its conflicts aside, and repeat until none is left. (A minimum cut per
+//!    conflict does worse: it cuts a weakly joined group of right sensors off from the misplaced
+//!    one that contradicts them, instead of the misplaced one's own link.)
+//!
+//! The caller re-runs the loop check without the cut edges and checks again; results are cached
+//! per pair and recomputed only where the relative pose moved.
+//!
+//! Complexity: n(n − 1)/2 consistency tests for n placed sensors (about 1 ms each on 1081-beam
+//! scans; in parallel), then O(C·n + n·E) per cut for C conflicts and E kept edges.
+
+use super::pose_graph::Edge;
+use crate::geometry::Pose2;
+use crate::params::{check_closed, check_range};
+use crate::register::{consistency_at, PreparedScan, RegisterParams};
+use crate::ParamError;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// Parameters of the map-level free-space check.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VerifyParams {
+    /// Test every pair of placed sensors at its map pose and cut the links that contradict
+    /// free space.
+    pub enabled: bool,
+    /// Least surface of one sensor in the other's free space for a conflict [m]. Larger: more
+    /// tolerant of people and moved objects between scans; misplaced sensors go unnoticed.
+    pub min_violation_m: f64,
+    /// …and least share of what the other sensor could see [-].
+    pub min_violation_ratio: f64,
+    /// Rounds of cutting and re-checking at most [-].
+    pub max_rounds: usize,
+    /// A pair is tested again when its relative pose moved this much since its last test [m].
+    pub retest_m: f64,
+    /// …or this much [deg].
+    pub retest_deg: f64,
+}
+
+impl Default for VerifyParams {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            min_violation_m: 1.0,
+            min_violation_ratio: 0.12,
+            max_rounds: 12,
+            retest_m: 0.02,
+            retest_deg: 0.2,
+        }
+    }
+}
+
+impl VerifyParams {
+    /// Checks every value's range.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        check_range("verify.min_violation_m", self.min_violation_m, 0.0, 1e3)?;
+        check_closed(
+            "verify.min_violation_ratio",
+            self.min_violation_ratio,
+            0.0,
+            1.0,
+        )?;
+        check_closed("verify.max_rounds", self.max_rounds as f64, 0.0, 1e4)?;
+        check_range("verify.retest_m", self.retest_m, 0.0, 10.0)?;
+        check_range("verify.retest_deg", self.retest_deg, 0.0, 90.0)
+    }
+}
+
+/// Two placed sensors whose scans contradict each other at their map poses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Conflict {
+    /// The sensors, a < b.
+    pub a: usize,
+    pub b: usize,
+    /// The sensor whose free space the other's surface lies in.
+    pub seer: usize,
+    /// That surface [m] …
+    pub violate_m: f64,
+    /// … as a share of what the seer could see of the other's surface [-].
+    pub ratio: f64,
+}
+
+/// A pair's last test: the a_from_b tested and its conflict.
+type Tested = (Pose2, Option<Conflict>);
+
+/// The pair tests with their cache.
+pub(super) struct Verifier<'a> {
+    prepared: &'a [PreparedScan],
+    register: &'a RegisterParams,
+    params: &'a VerifyParams,
+    /// (a, b) → the a_from_b last tested and its conflict.
+    tested: HashMap<(usize, usize), Tested>,
+}
+
+impl<'a> Verifier<'a> {
+    pub fn new(
+        prepared: &'a [PreparedScan],
+        register: &'a RegisterParams,
+        params: &'a VerifyParams,
+    ) -> Self {
+        Verifier {
+            prepared,
+            register,
+            params,
+            tested: HashMap::new(),
+        }
+    }
+
+    /// Step 1: every conflict among the placed sensors, the worst (most surface) first.
+    pub fn conflicts(&mut self, world_from_sensor: &[Option<Pose2>]) -> Vec<Conflict> {
+        let placed: Vec<(usize, Pose2)> = world_from_sensor
+            .iter()
+            .enumerate()
+            .filter_map(|(i, p)| Some((i, (*p)?)))
+            .collect();
+        let retest_rad = self.params.retest_deg.to_radians();
+        let mut due = Vec::new();
+        for (x, &(a, world_from_a)) in placed.iter().enumerate() {
+            for &(b, world_from_b) in &placed[x + 1..] {
+                let a_from_b = world_from_a.inverse() * world_from_b;
+                let fresh = self.tested.get(&(a, b)).is_some_and(|(seen, _)| {
+                    let (dt, dr) = seen.distance_to(&a_from_b);
+                    dt <= self.params.retest_m && dr <= retest_rad
+                });
+                if !fresh {
+                    due.push((a, b, a_from_b));
+                }
+            }
+        }
+        let results: Vec<((usize, usize), Tested)> = due
+            .into_par_iter()
+            .map(|(a, b, a_from_b)| ((a, b), (a_from_b, self.test(a, b, &a_from_b))))
+            .collect();
+        self.tested.extend(results);
+        let mut conflicts: Vec<Conflict> = placed
+            .iter()
+            .enumerate()
+            .flat_map(|(x, &(a, _))| placed[x + 1..].iter().map(move |&(b, _)| (a, b)))
+            .filter_map(|key| self.tested.get(&key).and_then(|(_, c)| *c))
+            .collect();
+        conflicts.sort_by(|p, q| {
+            q.violate_m
+                .total_cmp(&p.violate_m)
+                .then((p.a, p.b).cmp(&(q.a, q.b)))
+        });
+        conflicts
+    }
+
+    /// One pair's test.
+    fn test(&self, a: usize, b: usize, a_from_b: &Pose2) -> Option<Conflict> {
+        let c = consistency_at(
+            &self.prepared[a],
+            &self.prepared[b],
+            a_from_b,
+            self.register,
+        );
+        // b's surface in a's free space, and a's in b's.
+        [(a, c.b_in_a), (b, c.a_in_b)]
+            .into_iter()
+            .filter(|(_, t)| {
+                t.violate_m >= self.params.min_violation_m
+                    && t.violation_ratio() > self.params.min_violation_ratio
+            })
+            .max_by(|x, y| x.1.violate_m.total_cmp(&y.1.violate_m))
+            .map(|(seer, t)| Conflict {
+                a,
+                b,
+                seer,
+                violate_m: t.violate_m,
+                ratio: t.violation_ratio(),
+            })
+    }
+}
+
+/// One cut of step 2: the kept edges between a subtree and the rest of the map.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Cut {
+    /// The kept edges crossing it, ascending.
+    pub edges: Vec<usize>,
+    /// The conflicts it separates [-] …
+    pub conflicts: usize,
+    /// … the worst of them.
+    pub worst: Conflict,
+}
+
+/// Step 2: the cuts that separate every conflict, most conflicts first. `tree` (edge indices)
+/// must be a spanning tree of the placed sensors hung from `root`, `keep` the kept edges.
+pub(super) fn cuts(
+    n: usize,
+    edges: &[Edge],
+    tree: &[usize],
+    keep: &[usize],
+    root: usize,
+    conflicts: &[Conflict],
+) -> Vec<Cut> {
+    let hung = Hung::new(n, edges, tree, root);
+    let mut keep = keep.to_vec();
+    let mut open: Vec<&Conflict> = conflicts
+        .iter()
+        .filter(|c| hung.reached(c.a) && hung.reached(c.b))
+        .collect();
+    let mut cuts = Vec::new();
+    while !open.is_empty() {
+        // How many open conflicts each tree edge (named by its child sensor) lies between.
+        let mut count = vec![0usize; n];
+        for c in &open {
+            hung.for_each_on_path(c.a, c.b, |child| count[child] += 1);
+        }
+        let crossing = |child: usize| -> Vec<usize> {
+            let mut crossing: Vec<usize> = keep
+                .iter()
+                .copied()
+                .filter(|&k| hung.below(edges[k].from, child) != hung.below(edges[k].to, child))
+                .collect();
+            crossing.sort_unstable();
+            crossing
+        };
+        let confidence = |ks: &[usize]| -> f64 { ks.iter().map(|&k| edges[k].confidence).sum() };
+        let Some(best) = (0..n).filter(|&v| count[v] > 0).max_by(|&u, &v| {
+            count[u].cmp(&count[v]).then_with(|| {
+                confidence(&crossing(v))
+                    .total_cmp(&confidence(&crossing(u)))
+                    .then(v.cmp(&u))
+            })
+        }) else {
+            break;
+        };
+        let separated = |c: &&Conflict| hung.below(c.a, best) != hung.below(c.b, best);
+        let worst = **open.iter().find(|c| separated(c)).expect("counted");
+        let edges_cut = crossing(best);
+        keep.retain(|k| edges_cut.binary_search(k).is_err());
+        cuts.push(Cut {
+            edges: edges_cut,
+            conflicts: count[best],
+            worst,
+        });
+        open.retain(|c| !separated(c));
+    }
+    cuts
+}
+
+/// A tree hung from its root: parents, depths and the entry/exit times of a depth-first walk.
+struct Hung {
+    parent: Vec<Option<usize>>,
+    depth: Vec<usize>,
+    enter: Vec<usize>,
+    exit: Vec<usize>,
+}
+
+impl Hung {
+    fn new(n: usize, edges: &[Edge], tree: &[usize], root: usize) -> Hung {
+        let mut adjacent = vec![Vec::new(); n];
+        for &k in tree {
+            adjacent[edges[k].from].push(edges[k].to);
+            adjacent[edges[k].to].push(edges[k].from);
+        }
+        let mut hung = Hung {
+            parent: vec![None; n],
+            depth: vec![0; n],
+            enter: vec![usize::MAX; n],
+            exit: vec![0; n],
+        };
+        let mut clock = 0;
+        // (node, next neighbour to visit)
+        let mut stack = vec![(root, 0)];
+        hung.enter[root] = clock;
+        while let Some(&mut (u, ref mut next)) = stack.last_mut() {
+            if let Some(&v) = adjacent[u].get(*next) {
+                *next += 1;
+                if hung.enter[v] == usize::MAX {
+                    clock += 1;
+                    hung.enter[v] = clock;
+                    hung.parent[v] = Some(u);
+                    hung.depth[v] = hung.depth[u] + 1;
+                    stack.push((v, 0));
+                }
+            } else {
+                hung.exit[u] = clock;
+                stack.pop();
+            }
+        }
+        hung
+    }
+
+    fn reached(&self, v: usize) -> bool {
+        self.enter[v] != usize::MAX
+    }
+
+    /// Whether `v` is in the subtree of `top` (`top` included).
+    fn below(&self, v: usize, top: usize) -> bool {
+        self.reached(v) && self.enter[top] <= self.enter[v] && self.enter[v] <= self.exit[top]
+    }
+
+    /// Calls `f(child)` for every tree edge on the path between `a` and `b`, each named by its
+    /// lower end.
+    fn for_each_on_path(&self, mut a: usize, mut b: usize, mut f: impl FnMut(usize)) {
+        while a != b {
+            if self.depth[a] < self.depth[b] {
+                std::mem::swap(&mut a, &mut b);
+            }
+            f(a);
+            a = self.parent[a].expect("not the root: deeper than the other end");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix3;
+
+    fn edge(from: usize, to: usize, confidence: f64) -> Edge {
+        Edge {
+            from,
+            to,
+            from_to: Pose2::IDENTITY,
+            covariance: Matrix3::identity() * 1e-4,
+            confidence,
+        }
+    }
+
+    fn conflict(a: usize, b: usize) -> Conflict {
+        Conflict {
+            a,
+            b,
+            seer: a,
+            violate_m: 1.5,
+            ratio: 0.5,
+        }
+    }
+
+    /// 0 — 1 — 2, 1 — 3 — 4 — 5 as the tree; 2 — 4 a kept loop; 0 the root.
+    fn graph() -> (Vec<Edge>, Vec<usize>, Vec<usize>) {
+        let edges = vec![
+            edge(0, 1, 0.9), // 0
+            edge(1, 2, 0.8), // 1
+            edge(1, 3, 0.7), // 2
+            edge(3, 4, 0.3), // 3: the wrong link
+            edge(4, 5, 0.8), // 4
+            edge(2, 4, 0.2), // 5: a loop through the wrong group
+        ];
+        (edges, vec![0, 1, 2, 3, 4], vec![0, 1, 2, 3, 4, 5])
+    }
+
+    #[test]
+    fn the_link_between_most_conflicts_is_cut_with_its_loops() {
+        let (edges, tree, keep) = graph();
+        // The group {4, 5} contradicts 0, 1 and 2; 3 is its neighbour and agrees.
+        let conflicts = [
+            conflict(0, 4),
+            conflict(1, 5),
+            conflict(2, 4),
+            conflict(0, 5),
+        ];
+        let cuts = cuts(6, &edges, &tree, &keep, 0, &conflicts);
+        assert_eq!(cuts.len(), 1, "{cuts:?}");
+        // Both 1 — 3 and 3 — 4 lie between all four; the tie goes to the split with less
+        // confidence across it: 3 — 4 and the loop 2 — 4 (0.5) rather than 1 — 3 and 2 — 4 (0.9).
+        assert_eq!(cuts[0].edges, vec![3, 5]);
+        assert_eq!(cuts[0].conflicts, 4);
+    }
+
+    #[test]
+    fn separate_conflicts_get_separate_cuts_and_unplaced_sensors_none() {
+        let (edges, tree, keep) = graph();
+        // 5 against 3 (across 4 — 5 or 3 — 4) and 2 against 0 (across 0 — 1 or 1 — 2).
+        let conflicts = [conflict(3, 5), conflict(0, 2), conflict(0, 6)];
+        let mut edges = edges;
+        edges.push(edge(6, 7, 0.5)); // 6 is not on the tree: its conflict is skipped
+        let cuts = cuts(8, &edges, &tree, &keep, 0, &conflicts);
+        let cut: Vec<Vec<usize>> = cuts.iter().map(|c| c.edges.clone()).collect();
+        // Each the split with less confidence across: 3 — 4 with the loop 2 — 4 (0.5) rather
+        // than 4 — 5 (0.8); then, 2 — 4 gone, 1 — 2 (0.8) rather than 0 — 1 (0.9).
+        assert_eq!(cut, vec![vec![3, 5], vec![1]]);
+        assert!(cuts.iter().all(|c| c.conflicts == 1));
+    }
+
+    #[test]
+    fn hung_tree_paths_and_subtrees() {
+        let (edges, tree, _) = graph();
+        let hung = Hung::new(6, &edges, &tree, 0);
+        let mut path = Vec::new();
+        hung.for_each_on_path(5, 2, |child| path.push(child));
+        path.sort_unstable();
+        assert_eq!(path, vec![2, 3, 4, 5]);
+        assert!(hung.below(5, 3) && hung.below(3, 3) && !hung.below(2, 3));
+        assert!((0..6).all(|v| hung.below(v, 0)));
+    }
+}
