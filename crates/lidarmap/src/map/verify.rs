@@ -402,6 +402,48 @@ mod tests {
     }
 
     #[test]
+    fn true_poses_have_no_conflict_and_a_misplaced_sensor_has() {
+        use crate::map::{simulate_site, SimulateOptions};
+        use crate::register::prepare;
+        use crate::sim::WorldKind;
+        let sim = simulate_site(&WorldKind::Floor.scenario(), &SimulateOptions::default());
+        let register = RegisterParams::default();
+        let prepared: Vec<PreparedScan> = sim
+            .site
+            .sensors
+            .iter()
+            .zip(&sim.scans)
+            .map(|(s, scan)| prepare(scan, &s.mount(), &register))
+            .collect();
+        let params = VerifyParams::default();
+        let mut verifier = Verifier::new(&prepared, &register, &params);
+        let mut world: Vec<Option<Pose2>> =
+            sim.world_from_sensor.iter().copied().map(Some).collect();
+        assert_eq!(verifier.conflicts(&world), Vec::new());
+        // Sensor 3 two metres along its own x axis and turned a right angle.
+        world[3] = world[3].map(|p| p * Pose2::new(2.0, 0.0, 90f64.to_radians()));
+        let conflicts = verifier.conflicts(&world);
+        assert!(!conflicts.is_empty());
+        assert!(
+            conflicts.iter().all(|c| c.a == 3 || c.b == 3),
+            "{conflicts:?}"
+        );
+        assert!(
+            conflicts
+                .iter()
+                .all(|c| c.violate_m >= params.min_violation_m
+                    && c.ratio > params.min_violation_ratio)
+        );
+        // Worst first.
+        assert!(conflicts
+            .windows(2)
+            .all(|w| w[0].violate_m >= w[1].violate_m));
+        // Back at the truth, the cache answers for the pairs that did not move.
+        world[3] = Some(sim.world_from_sensor[3]);
+        assert_eq!(verifier.conflicts(&world), Vec::new());
+    }
+
+    #[test]
     fn hung_tree_paths_and_subtrees() {
         let (edges, tree, _) = graph();
         let hung = Hung::new(6, &edges, &tree, 0);
