@@ -312,6 +312,7 @@ impl fmt::Display for Endian {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::io::test_support::multi_echo_cdr;
     use proptest::prelude::*;
 
     fn msg() -> LaserScanMsg {
@@ -384,22 +385,8 @@ mod tests {
 
     #[test]
     fn multi_echo_keeps_the_first_echo() {
-        let mut b = vec![0, 0, 0, 0];
-        let u = |b: &mut Vec<u8>, v: u32| b.extend(v.to_be_bytes());
-        u(&mut b, 10);
-        u(&mut b, 20);
-        u(&mut b, 1);
-        b.extend([0, 0, 0, 0]); // "" with its NUL, padded.
-        for v in [-1.0f32, 0.0, 1.0, 0.0, 0.1, 0.1, 10.0] {
-            u(&mut b, v.to_bits());
-        }
         // ranges: [[1, 9], [], [2]]; intensities: [].
-        u(&mut b, 3);
-        for echoes in [&[1.0f32, 9.0][..], &[], &[2.0]] {
-            u(&mut b, echoes.len() as u32);
-            echoes.iter().for_each(|e| u(&mut b, e.to_bits()));
-        }
-        u(&mut b, 0);
+        let b = multi_echo_cdr(Endian::Big, 10, 20);
         let m = LaserScanMsg::decode_multi_echo(&b).unwrap();
         assert_eq!(m.frame_id, "");
         assert_eq!(m.ranges_m[0], 1.0);

@@ -16,13 +16,13 @@
 //! 3. Decode its messages in `timestamp` order (ties by row id), as rosbag2 plays them; the
 //!    topic's serialization format must be `cdr`. The stamp is the message header's, the
 //!    receive time when that is zero \[s\]. A message that is a zstd frame (a rosbag2 bag
-//!    compressed per message) is unpacked first.
+//!    compressed per message) is unpacked first, within the file's limit (see [`io`](super)).
 //!
 //! Errors name the file and the place: the table, or the message's index on the topic and its
 //! row id. No input panics; SQLite checks the file's structure as it reads.
 
 use super::topics::{cdr_scan, choose_laser_topic, merge_topics, no_returns, TopicInfo};
-use super::{IoError, ReadOptions, StampedScan};
+use super::{IoError, ReadOptions, StampedScan, UnpackBudget};
 use rusqlite::{Connection, OptionalExtension};
 use std::path::Path;
 
@@ -48,7 +48,7 @@ pub fn parse_db3(
     // 2. The topic.
     let topic = choose_laser_topic(&topics, opts.topic.as_deref(), path)?;
     // 3. Its messages.
-    let scans = topic_scans(&db, &rows, &topic, opts, path)?;
+    let scans = topic_scans(&db, &rows, &topic, opts, path, bytes.len())?;
     if let Some(reason) = no_returns(&scans, &topic) {
         return Err(fail(path, "table messages", reason));
     }
@@ -69,21 +69,24 @@ pub(crate) fn db3_topic_scans(
         .iter()
         .any(|r| r.info.topic == topic && r.info.is_laser());
     let scans = if laser {
-        topic_scans(&db, &rows, topic, opts, path)?
+        topic_scans(&db, &rows, topic, opts, path, bytes.len())?
     } else {
         Vec::new()
     };
     Ok((merge_topics(rows.into_iter().map(|r| r.info)), scans))
 }
 
-/// The scans of every row of `topics` named `topic`, whose format must be CDR.
+/// The scans of every row of `topics` named `topic`, whose format must be CDR; compressed
+/// messages unpack within the budget of a file of `file_len` bytes.
 fn topic_scans(
     db: &Connection,
     rows: &[TopicRow],
     topic: &str,
     opts: &ReadOptions,
     path: &Path,
+    file_len: usize,
 ) -> Result<Vec<StampedScan>, IoError> {
+    let mut budget = UnpackBudget::of_file(file_len);
     let mut scans = Vec::new();
     for row in rows.iter().filter(|r| r.info.topic == topic) {
         if row.format != CDR_FORMAT {
@@ -96,7 +99,7 @@ fn topic_scans(
                 ),
             ));
         }
-        read_messages(db, row, opts, path, &mut scans)?;
+        read_messages(db, row, opts, path, &mut budget, &mut scans)?;
     }
     Ok(scans)
 }
@@ -190,6 +193,7 @@ fn read_messages(
     row: &TopicRow,
     opts: &ReadOptions,
     path: &Path,
+    budget: &mut UnpackBudget,
     scans: &mut Vec<StampedScan>,
 ) -> Result<(), IoError> {
     let topic = &row.info.topic;
@@ -208,7 +212,8 @@ fn read_messages(
         let cell = |e: rusqlite::Error| fail(path, &place(id), e.to_string());
         let receive_ns: i64 = r.get(1).map_err(cell)?;
         let data: Vec<u8> = r.get(2).map_err(cell)?;
-        let scan = cdr_scan(&data, &row.info.msg_type, receive_ns as f64 * 1e-9, opts)
+        let receive_s = receive_ns as f64 * 1e-9;
+        let scan = cdr_scan(&data, &row.info.msg_type, receive_s, opts, budget)
             .map_err(|reason| fail(path, &place(id), reason))?;
         scans.push(scan);
     }

@@ -20,20 +20,23 @@
 //!
 //! Errors name the file, a byte offset and the message: for a malformed file, how far it had
 //! been read (the end of the record at fault, or a point inside the chunk holding it) and how
-//! many messages came before; for a bad message, its index on the topic. No input panics, and
-//! a record's declared length is checked against a limit ([`record_limit`]) before anything is
-//! allocated for it, as is each length-prefixed field of a schema or channel against the bytes
-//! left in its record ([`check_fields`]), and each record of an uncompressed chunk against the
-//! chunk ([`check_plain_chunks`]). Both guard the `mcap` crate (0.26), which reserves a string's
-//! declared length before reading it (up to 4 GB) and subtracts a record running past its chunk
-//! from what is left of the chunk unchecked; fuzzing found both.
+//! many messages came before; for a bad message, its index on the topic. No input panics: a
+//! record's declared length (a chunk's, and each record's inside it) is checked against
+//! [`unpack_limit`] of the file's length before anything is allocated for it, and all the
+//! records together (those of chunks as they are unpacked) and the compressed messages must
+//! fit in that much too ([`UnpackBudget`]; see [`io`](super)). Each length-prefixed field of a
+//! schema or channel is checked against the bytes left in its record ([`check_fields`]), and
+//! each record of an uncompressed chunk against the chunk ([`check_plain_chunks`]): both guard
+//! the `mcap` crate (0.26), which reserves a string's declared length before reading it (up to
+//! 4 GB) and subtracts a record running past its chunk from what is left of the chunk
+//! unchecked; fuzzing found both.
 //!
 //! Complexity: O(file size) plus decompression; laser messages are copied once.
 
 use super::topics::{
     cdr_scan, choose_laser_topic, is_ros2_laser, merge_topics, no_returns, TopicInfo,
 };
-use super::{IoError, ReadOptions, StampedScan};
+use super::{unpack_limit, IoError, ReadOptions, StampedScan, UnpackBudget};
 use ::mcap::records::{op, MessageHeader, Record};
 use ::mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use std::collections::{BTreeMap, HashMap};
@@ -44,19 +47,6 @@ pub const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
 /// The message encoding of ROS 2 channels.
 const CDR_ENCODING: &str = "cdr";
-
-/// A record may unpack to at most this many times the file's size …
-const RECORD_LIMIT_PER_FILE_BYTE: usize = 16;
-/// … or this many bytes, whichever is more \[bytes\].
-const RECORD_LIMIT_MIN_BYTES: usize = 64 << 20;
-
-/// The longest record accepted in a file of `file_len` bytes \[bytes\]: corrupt lengths fail
-/// here instead of allocating.
-fn record_limit(file_len: usize) -> usize {
-    file_len
-        .saturating_mul(RECORD_LIMIT_PER_FILE_BYTE)
-        .max(RECORD_LIMIT_MIN_BYTES)
-}
 
 /// Reads the laser scans of one topic of an MCAP file (see the module docs), in file order.
 /// `opts.topic` picks the topic; `opts.min_range_m` and `opts.max_range_m` override the
@@ -106,7 +96,7 @@ fn topic_scans(
     opts: &ReadOptions,
     path: &Path,
 ) -> Result<Vec<StampedScan>, IoError> {
-    let mut scans = Vec::new();
+    let (mut scans, mut budget) = (Vec::new(), walk.budget);
     for m in walk.laser.iter().filter(|m| m.topic == topic) {
         let fail = |reason: String| IoError::Record {
             path: path.to_path_buf(),
@@ -119,7 +109,8 @@ fn topic_scans(
                 m.encoding
             )));
         }
-        scans.push(cdr_scan(&m.data, &m.msg_type, m.log_time_s, opts).map_err(fail)?);
+        let scan = cdr_scan(&m.data, &m.msg_type, m.log_time_s, opts, &mut budget);
+        scans.push(scan.map_err(fail)?);
     }
     Ok(scans)
 }
@@ -142,11 +133,12 @@ struct LaserMessage {
 }
 
 /// What the walk found.
-#[derive(Default)]
 struct Walk {
     /// (topic, type) → messages.
     counts: BTreeMap<(String, String), usize>,
     laser: Vec<LaserMessage>,
+    /// What the file's records and compressed messages may still unpack to.
+    budget: UnpackBudget,
 }
 
 impl Walk {
@@ -162,6 +154,11 @@ impl Walk {
 /// Drives the `mcap` crate's sans-io linear reader over the file, feeding it what it asks for,
 /// and links each message to its channel.
 fn walk(bytes: &[u8], path: &Path) -> Result<Walk, IoError> {
+    walk_within(bytes, path, UnpackBudget::of_file(bytes.len()))
+}
+
+/// [`walk`], with every record (those of chunks unpacked) taken from `budget`.
+fn walk_within(bytes: &[u8], path: &Path, budget: UnpackBudget) -> Result<Walk, IoError> {
     if !bytes.starts_with(MCAP_MAGIC) {
         return Err(IoError::Record {
             path: path.to_path_buf(),
@@ -175,11 +172,18 @@ fn walk(bytes: &[u8], path: &Path) -> Result<Walk, IoError> {
         reason,
     })?;
     let options = LinearReaderOptions::default()
-        .with_record_length_limit(record_limit(bytes.len()))
+        // The longest record, and the most a chunk may unpack to: corrupt lengths fail here
+        // instead of allocating.
+        .with_record_length_limit(unpack_limit(bytes.len()))
         .with_validate_chunk_crcs(true)
         .with_validate_data_section_crc(true);
     let mut reader = LinearReader::new_with_options(options);
-    let (mut walk, mut links) = (Walk::default(), Links::default());
+    let mut walk = Walk {
+        counts: BTreeMap::new(),
+        laser: Vec::new(),
+        budget,
+    };
+    let mut links = Links::default();
     let (mut fed, mut messages) = (0usize, 0usize);
     let fail = |fed: usize, messages: usize, reason: String| IoError::Record {
         path: path.to_path_buf(),
@@ -196,6 +200,11 @@ fn walk(bytes: &[u8], path: &Path) -> Result<Walk, IoError> {
                 fed += n;
             }
             LinearReadEvent::Record { opcode, data } => {
+                let what = format!("record (op {opcode:#04x})");
+                let len = RECORD_HEAD_BYTES + data.len();
+                walk.budget
+                    .take(len, None, &what)
+                    .map_err(|reason| fail(fed, messages, reason))?;
                 let message = links
                     .record(opcode, data)
                     .map_err(|reason| fail(fed, messages, reason))?;
@@ -460,6 +469,7 @@ mod tests {
 
     use super::*;
     use crate::io::cdr::{Endian, LaserScanMsg};
+    use crate::io::test_support::multi_echo_cdr;
     use crate::io::topics::{LASER_SCAN_TYPE, MULTI_ECHO_TYPE};
     use proptest::prelude::*;
     use std::collections::BTreeMap;
@@ -549,21 +559,8 @@ mod tests {
 
     #[test]
     fn multi_echo_and_zero_stamps() {
-        // One beam of two echoes, one of none, one of one, written by hand (little-endian).
-        let mut b = vec![0, 1, 0, 0];
-        let u = |b: &mut Vec<u8>, v: u32| b.extend(v.to_le_bytes());
-        for v in [0, 0, 1, 0] {
-            u(&mut b, v); // stamp 0 s 0 ns, frame "" (length 1, NUL, padding).
-        }
-        for v in [-1.0f32, 0.0, 1.0, 0.0, 0.1, 0.1, 10.0] {
-            u(&mut b, v.to_bits());
-        }
-        u(&mut b, 3);
-        for echoes in [&[1.0f32, 9.0][..], &[], &[2.0]] {
-            u(&mut b, echoes.len() as u32);
-            echoes.iter().for_each(|e| u(&mut b, e.to_bits()));
-        }
-        u(&mut b, 0);
+        // One beam of two echoes, one of none, one of one, stamped 0 s 0 ns.
+        let b = multi_echo_cdr(Endian::Little, 0, 0);
         let file = mcap_file(&[("/echoes", MULTI_ECHO_TYPE, b)], None);
         let got = parse(&file, &ReadOptions::default()).unwrap();
         assert_eq!(
@@ -616,6 +613,43 @@ mod tests {
             e.contains("/scan message 0: beam 0: bearing is not a finite"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn records_and_messages_unpack_within_the_file_s_budget() {
+        let p = Path::new("t.mcap");
+        let msg = scan_msg(1, &[1.0, 2.0, 3.0]).to_cdr(Endian::Little);
+        let frame = zstd::encode_all(&msg[..], 1).unwrap();
+        let messages = [
+            ("/scan", LASER_SCAN_TYPE, frame.clone()),
+            ("/scan", LASER_SCAN_TYPE, frame),
+        ];
+        let file = mcap_file(&messages, Some(mcap::Compression::Zstd));
+        let unlimited = UnpackBudget::limited(file.len(), usize::MAX);
+        let records = walk_within(&file, p, unlimited).unwrap().budget.used;
+        // The records, those of the chunk unpacked, must fit.
+        let budget = UnpackBudget::limited(file.len(), records - 1);
+        let Err(e) = walk_within(&file, p, budget) else {
+            panic!("the records passed");
+        };
+        let e = e.to_string();
+        assert!(e.starts_with("t.mcap: byte "), "{e}");
+        assert!(e.contains(": record (op 0x"), "{e}");
+        assert!(e.contains("; is it a decompression bomb? (after "), "{e}");
+        // Then the zstd-compressed messages: room for one and a half.
+        let budget = UnpackBudget::limited(file.len(), records + msg.len() + msg.len() / 2);
+        let walk = walk_within(&file, p, budget).unwrap();
+        let e = topic_scans(&walk, "/scan", &ReadOptions::default(), p).unwrap_err();
+        assert!(
+            e.to_string().contains(
+                ": /scan message 1: the zstd-compressed message unpacks to more than the"
+            ),
+            "{e}"
+        );
+        let budget = UnpackBudget::limited(file.len(), records + 2 * msg.len());
+        let walk = walk_within(&file, p, budget).unwrap();
+        let got = topic_scans(&walk, "/scan", &ReadOptions::default(), p).unwrap();
+        assert_eq!(got.len(), 2);
     }
 
     /// A record of `opcode` holding `body`.

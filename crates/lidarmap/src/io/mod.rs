@@ -16,6 +16,15 @@
 //!
 //! Every error names the file and, where there is one, the line: `{path}:{line}: {reason}`.
 //! No input makes the readers panic.
+//!
+//! Decompression bombs: a packed piece (a gzip or zstd file, a ROS bag chunk, a zstd-compressed
+//! message) may unpack to at most 16× its packed size or 64 MiB, whichever is more, and all the
+//! pieces of one file together (an MCAP file's records among them) to 16× the file's size or
+//! 64 MiB. More is an error naming the file and the limit; declared sizes are checked before
+//! anything is allocated for them, and unpacking stops one byte past the limit. Real recordings
+//! pack 3–5× (the CARMEN logs of the evaluation data gzip 2.9–5.2×: noisy ranges printed as
+//! text), while a few kilobytes of gzip or zstd can unpack to gigabytes; the 64 MiB floor lets a
+//! small file hold a large, well-packed scan.
 
 mod atomic;
 mod carmen;
@@ -31,6 +40,8 @@ mod rosbag;
 mod rosbag2;
 mod rosbag2_metadata;
 mod rostopic_csv;
+#[cfg(test)]
+pub(crate) mod test_support;
 mod topics;
 mod urg_log;
 
@@ -59,6 +70,162 @@ pub(crate) const ZSTD_MAGIC: [u8; 4] = [0x28, 0xb5, 0x2f, 0xfd];
 
 /// How much of a file [`ScanFormat::detect`] looks at \[bytes\].
 const SNIFF_BYTES: usize = 64 * 1024;
+
+/// Packed data may unpack to at most this many times its size …
+const UNPACK_LIMIT_PER_PACKED_BYTE: usize = 16;
+/// … or to this many bytes, whichever is more \[bytes\].
+const UNPACK_LIMIT_MIN_BYTES: usize = 64 << 20;
+
+/// How much memory an unpacking starts with at least \[bytes\]; it doubles from there as needed.
+const UNPACK_START_BYTES: usize = 64 * 1024;
+
+/// The most that `packed_len` bytes may unpack to \[bytes\]: max(16 × `packed_len`, 64 MiB), for
+/// a compressed file, chunk or message, and for all that a ROS bag or an MCAP file unpacks (see
+/// the module docs and [`UnpackBudget`]).
+pub(crate) fn unpack_limit(packed_len: usize) -> usize {
+    packed_len
+        .saturating_mul(UNPACK_LIMIT_PER_PACKED_BYTE)
+        .max(UNPACK_LIMIT_MIN_BYTES)
+}
+
+/// What the packed pieces of one file (its chunks, records, messages; or the file itself when
+/// it is a gzip or zstd stream) may still unpack to: each piece at most [`unpack_limit`] of its
+/// own packed size, all of them together [`unpack_limit`] of the file's. One budget a file, so
+/// that many small bombs fail as one large one does.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct UnpackBudget {
+    /// The file's length \[bytes\].
+    file_len: usize,
+    /// The most the whole file may unpack to \[bytes\].
+    limit: usize,
+    /// What it has unpacked to so far \[bytes\].
+    used: usize,
+}
+
+impl UnpackBudget {
+    /// The budget of a file of `file_len` bytes: [`unpack_limit`]`(file_len)`.
+    pub(crate) fn of_file(file_len: usize) -> Self {
+        Self::limited(file_len, unpack_limit(file_len))
+    }
+
+    /// A budget of `limit` bytes for a file of `file_len` (tests lower the limit).
+    pub(crate) fn limited(file_len: usize, limit: usize) -> Self {
+        Self {
+            file_len,
+            limit,
+            used: 0,
+        }
+    }
+
+    /// The most a piece of `packed_len` bytes (`None`: the piece's own limit does not apply)
+    /// may unpack to now \[bytes\].
+    fn room(&self, packed_len: Option<usize>) -> usize {
+        let left = self.limit.saturating_sub(self.used);
+        packed_len.map_or(left, |n| unpack_limit(n).min(left))
+    }
+
+    /// Takes the `n` bytes that `what`, packed in `packed_len` bytes, unpacks (or says it
+    /// unpacks) to; more than there is room for is an error, and nothing is taken.
+    pub(crate) fn take(
+        &mut self,
+        n: usize,
+        packed_len: Option<usize>,
+        what: &str,
+    ) -> Result<(), String> {
+        let room = self.room(packed_len);
+        if n > room {
+            return Err(format!(
+                "{what} unpacks to {n} bytes, more than {}",
+                self.over(room, packed_len)
+            ));
+        }
+        self.used += n;
+        Ok(())
+    }
+
+    /// Unpacks `reader`, the decompressor of the `packed_len` bytes of `what`, within the room
+    /// there is (reading at most one byte more), and takes what it gave.
+    pub(crate) fn unpack(
+        &mut self,
+        reader: impl Read,
+        packed_len: usize,
+        what: &str,
+    ) -> Result<Vec<u8>, String> {
+        let room = self.room(Some(packed_len));
+        match unpack_within(reader, room, packed_len) {
+            Ok(Some(plain)) => {
+                self.used += plain.len();
+                Ok(plain)
+            }
+            Ok(None) => Err(format!(
+                "{what} unpacks to more than {}",
+                self.over(room, Some(packed_len))
+            )),
+            Err(e) => Err(format!("{what} does not unpack: {e}")),
+        }
+    }
+
+    /// `"its limit of {room} bytes, 16× its … bytes or 64 MiB, whichever is more; is it a
+    /// decompression bomb?"` or the same of the file's limit: which limit `room` is. The rule
+    /// is named only where the limit is [`unpack_limit`]'s (tests lower it).
+    fn over(&self, room: usize, packed_len: Option<usize>) -> String {
+        let rule = |limit: usize, whose: &str, len: usize| {
+            if limit == unpack_limit(len) {
+                format!(
+                    ", {UNPACK_LIMIT_PER_PACKED_BYTE}× {whose} {len} bytes or {} MiB, whichever \
+                     is more",
+                    UNPACK_LIMIT_MIN_BYTES >> 20
+                )
+            } else {
+                String::new()
+            }
+        };
+        let (limit, file_len, used) = (self.limit, self.file_len, self.used);
+        let which = match packed_len {
+            Some(n) if room == unpack_limit(n) => {
+                format!("its limit of {room} bytes{}", rule(room, "its", n))
+            }
+            _ if used == 0 => format!(
+                "the file's limit of {limit} bytes{}",
+                rule(limit, "its", file_len)
+            ),
+            _ => format!(
+                "the {room} bytes left ({used} bytes unpacked before) of the file's limit of \
+                 {limit} bytes{}",
+                rule(limit, "its", file_len)
+            ),
+        };
+        format!("{which}; is it a decompression bomb?")
+    }
+}
+
+/// Unpacks `reader` (a decompressor) to its end, or to one byte past `limit`: `None` when it
+/// gives more than `limit` bytes. Memory is reserved as the data comes, doubling from
+/// `start_bytes` (at least 64 KiB), and never beyond `limit + 1` bytes.
+pub(crate) fn unpack_within(
+    mut reader: impl Read,
+    limit: usize,
+    start_bytes: usize,
+) -> std::io::Result<Option<Vec<u8>>> {
+    let most = limit.saturating_add(1);
+    let mut plain = Vec::new();
+    loop {
+        let grow = plain.len().max(start_bytes).max(UNPACK_START_BYTES);
+        let room = grow.min(most - plain.len());
+        if room == 0 {
+            break;
+        }
+        plain
+            .try_reserve_exact(room)
+            .map_err(|e| std::io::Error::new(std::io::ErrorKind::OutOfMemory, e))?;
+        // Room for exactly `room` bytes: read_to_end fills it without growing it.
+        let n = (&mut reader).take(room as u64).read_to_end(&mut plain)?;
+        if n < room {
+            break;
+        }
+    }
+    Ok((plain.len() <= limit).then_some(plain))
+}
 
 /// Why a scan file could not be read.
 #[derive(Debug, Error)]
@@ -479,29 +646,35 @@ pub(crate) fn read_text(path: &Path) -> Result<String, IoError> {
     text_from_bytes(read_bytes(path)?, path)
 }
 
-/// The bytes of a file, unpacked when it starts with the gzip or the zstd magic bytes.
+/// The bytes of a file, unpacked when it starts with the gzip or the zstd magic bytes; one that
+/// unpacks to more than [`unpack_limit`] of its size is an error.
 fn read_bytes(path: &Path) -> Result<Vec<u8>, IoError> {
-    let io_err = |source| IoError::Io {
+    let bytes = std::fs::read(path).map_err(|source| IoError::Io {
         path: path.to_path_buf(),
         source,
+    })?;
+    let budget = UnpackBudget::of_file(bytes.len());
+    unpack_file(bytes, path, budget)
+}
+
+/// The bytes of the file at `path`, unpacked within `budget` when they start with the gzip or
+/// the zstd magic, else as they are.
+fn unpack_file(bytes: Vec<u8>, path: &Path, mut budget: UnpackBudget) -> Result<Vec<u8>, IoError> {
+    let Some(unpack) = unpacker(&bytes) else {
+        return Ok(bytes);
     };
-    let bytes = std::fs::read(path).map_err(io_err)?;
-    if let Some(mut unpack) = unpacker(&bytes) {
-        let name = if bytes.starts_with(&GZIP_MAGIC) {
-            "gzip"
-        } else {
-            "zstd"
-        };
-        let mut plain = Vec::new();
-        unpack.read_to_end(&mut plain).map_err(|e| {
-            io_err(std::io::Error::new(
-                e.kind(),
-                format!("the {name}-compressed file does not unpack: {e}"),
-            ))
-        })?;
-        return Ok(plain);
-    }
-    Ok(bytes)
+    let name = if bytes.starts_with(&GZIP_MAGIC) {
+        "gzip"
+    } else {
+        "zstd"
+    };
+    let what = format!("the {name}-compressed file");
+    budget
+        .unpack(unpack, bytes.len(), &what)
+        .map_err(|reason| IoError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::new(std::io::ErrorKind::InvalidData, reason),
+        })
 }
 
 /// A reader of the unpacked bytes when `bytes` start with the gzip or the zstd magic.
@@ -533,9 +706,9 @@ fn text_from_bytes(bytes: Vec<u8>, path: &Path) -> Result<String, IoError> {
 
 #[cfg(test)]
 mod tests {
+    use super::test_support::{pack, packed_zeros, Packer};
     use super::*;
     use proptest::prelude::*;
-    use std::io::Write;
 
     fn temp_file(name: &str, bytes: &[u8]) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("lidarmap-io-{}", std::process::id()));
@@ -546,9 +719,7 @@ mod tests {
     }
 
     fn gzip(bytes: &[u8]) -> Vec<u8> {
-        let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
-        gz.write_all(bytes).unwrap();
-        gz.finish().unwrap()
+        pack(Packer::Gzip, bytes)
     }
 
     const FLASER_3: &str = "FLASER 3 1 2 3 0.5 0.25 0.1 0 0 0 7.5 host 7.5\n";
@@ -728,6 +899,98 @@ mod tests {
         assert!(e.to_string().ends_with("this format keeps none"), "{e}");
         let e = select(Vec::new(), ScanSelect::All, p).unwrap_err();
         assert!(matches!(e, IoError::NoScans { .. }), "{e}");
+    }
+
+    #[test]
+    fn unpack_limit_is_16_times_the_packed_size_and_at_least_64_mib() {
+        const MIB: usize = 1 << 20;
+        assert_eq!(unpack_limit(0), 64 * MIB);
+        assert_eq!(unpack_limit(4 * MIB), 64 * MIB);
+        assert_eq!(unpack_limit(5 * MIB), 80 * MIB);
+        assert_eq!(unpack_limit(usize::MAX), usize::MAX);
+    }
+
+    #[test]
+    fn unpacking_stops_one_byte_past_the_limit_and_holds_no_more() {
+        let n = 300_000;
+        let plain = unpack_within(std::io::repeat(7).take(n as u64), n, 0).unwrap();
+        let plain = plain.expect("exactly the limit reads");
+        assert_eq!(plain.len(), n);
+        assert!(plain.iter().all(|&b| b == 7));
+        assert!(plain.capacity() <= n + 1, "{}", plain.capacity());
+        assert_eq!(unpack_within(std::io::repeat(7), n, 0).unwrap(), None);
+        assert_eq!(unpack_within(&b""[..], 0, 0).unwrap(), Some(Vec::new()));
+    }
+
+    #[test]
+    fn the_budget_names_the_limit_it_applies() {
+        const MIB: usize = 1 << 20;
+        // A piece's own limit: 16× its packed size, at least 64 MiB.
+        let mut budget = UnpackBudget::of_file(1 << 30);
+        let e = budget.take(64 * MIB + 1, Some(1000), "x").unwrap_err();
+        assert_eq!(
+            e,
+            "x unpacks to 67108865 bytes, more than its limit of 67108864 bytes, 16× its 1000 \
+             bytes or 64 MiB, whichever is more; is it a decompression bomb?"
+        );
+        // The file's, of all its pieces together.
+        let mut budget = UnpackBudget::of_file(1000);
+        budget.take(60 * MIB, Some(4 * MIB), "x").unwrap();
+        let e = budget.take(5 * MIB, Some(1000), "y").unwrap_err();
+        assert_eq!(
+            e,
+            "y unpacks to 5242880 bytes, more than the 4194304 bytes left (62914560 bytes \
+             unpacked before) of the file's limit of 67108864 bytes, 16× its 1000 bytes or 64 \
+             MiB, whichever is more; is it a decompression bomb?"
+        );
+        budget.take(4 * MIB, None, "z").unwrap();
+        assert!(budget.take(1, None, "z").is_err(), "nothing is left");
+    }
+
+    #[test]
+    fn a_gzip_or_zstd_bomb_is_an_error_naming_the_file_and_the_limit() {
+        let limit = 1_000_000;
+        for (packer, name) in [(Packer::Gzip, "gzip"), (Packer::Zstd, "zstd")] {
+            let bomb = packed_zeros(packer, 20 * limit);
+            assert!(16 * bomb.len() < 20 * limit, "{name}: {} bytes", bomb.len());
+            let path = Path::new("bomb.csv.gz");
+            let budget = UnpackBudget::limited(bomb.len(), limit);
+            let e = unpack_file(bomb, path, budget).unwrap_err();
+            assert_eq!(
+                e.to_string(),
+                format!(
+                    "bomb.csv.gz: the {name}-compressed file unpacks to more than the file's \
+                     limit of 1000000 bytes; is it a decompression bomb?"
+                )
+            );
+            // A file that unpacks to just the limit reads.
+            let text = "angle_deg,range_m\n".to_string() + &"0,1.5\n".repeat(limit / 6);
+            let plain = text.as_bytes()[..limit].to_vec();
+            let packed = pack(packer, &plain);
+            let budget = UnpackBudget::limited(packed.len(), limit);
+            assert_eq!(unpack_file(packed.clone(), path, budget).unwrap(), plain);
+            let budget = UnpackBudget::limited(packed.len(), limit - 1);
+            assert!(unpack_file(packed, path, budget).is_err(), "{name}");
+        }
+    }
+
+    /// A real bomb at the real limit: 200 MB of zeros, zstd-compressed to a few KB, fail after
+    /// 64 MiB (16× the file's size is less) with the rule named.
+    #[test]
+    fn a_200_mb_zstd_bomb_fails_at_64_mib() {
+        let bomb = packed_zeros(Packer::Zstd, 200_000_000);
+        let path = temp_file("bomb.csv", &bomb);
+        let e = read_scans(&path, &ReadOptions::default()).unwrap_err();
+        assert!(matches!(e, IoError::Io { .. }), "{e}");
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "{}: the zstd-compressed file unpacks to more than its limit of 67108864 bytes, \
+                 16× its {} bytes or 64 MiB, whichever is more; is it a decompression bomb?",
+                path.display(),
+                bomb.len()
+            )
+        );
     }
 
     proptest! {

@@ -28,12 +28,15 @@
 //! Beams come in increasing bearing order: a scan with a negative `angle_increment` is reversed.
 //! A message's stamp is its header stamp, or the bag's receive time when the header's is zero.
 //! Errors name the file, the byte offset of the record (for a compressed chunk: the chunk's
-//! offset and the record's offset in the unpacked data) and what is wrong. No input panics.
+//! offset and the record's offset in the unpacked data) and what is wrong. No input panics, and
+//! no chunk is unpacked whose declared `size` is more than 16× its packed data or 64 MiB, or
+//! than what the file's earlier chunks leave of 16× the file's size or 64 MiB (see
+//! [`io`](super)); a chunk is unpacked to at most one byte more than its `size`.
 //!
 //! Complexity: O(file size) plus decompression; laser messages are copied once.
 
 use super::topics::{merge_topics, TopicInfo};
-use super::{IoError, ReadOptions, StampedScan};
+use super::{unpack_within, IoError, ReadOptions, StampedScan, UnpackBudget};
 use crate::scan::{Scan, ScanError};
 use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap};
@@ -57,10 +60,6 @@ const MULTI_ECHO_TYPE: &str = "sensor_msgs/MultiEchoLaserScan";
 
 /// Bytes of one version-1 index data entry: `time` (8) and `offset` (4) \[bytes\].
 const INDEX_ENTRY_BYTES: usize = 12;
-
-/// Largest capacity reserved up front for an unpacked chunk \[bytes\]; the declared size comes
-/// from the file and is not trusted for allocation.
-const MAX_RESERVE_BYTES: usize = 1 << 24;
 
 /// Reads the laser scans of one topic of a ROS 1 bag (see the module docs), in file order.
 /// `opts.topic` picks the topic; `opts.min_range_m` and `opts.max_range_m` override the
@@ -107,7 +106,12 @@ fn walk_bag(bytes: &[u8], path: &Path) -> Result<Walk, IoError> {
     if !bytes.starts_with(ROSBAG_MAGIC) {
         return Err(Place::File(0).error(path, "not a ROS bag: no \"#ROSBAG V2.0\" line"));
     }
-    let mut walk = Walk::default();
+    walk_bag_within(bytes, path, UnpackBudget::of_file(bytes.len()))
+}
+
+/// [`walk_bag`] with chunks unpacked within `budget`.
+fn walk_bag_within(bytes: &[u8], path: &Path, budget: UnpackBudget) -> Result<Walk, IoError> {
+    let mut walk = Walk::new(budget);
     let file = |pos: usize| Place::File(pos as u64);
     walk.records(bytes, ROSBAG_MAGIC.len(), &file, false, path)?;
     walk.check_complete(bytes.len(), path)?;
@@ -214,7 +218,6 @@ struct RawMessage {
 }
 
 /// What the record walk found.
-#[derive(Default)]
 struct Walk {
     connections: HashMap<u32, Connection>,
     messages: Vec<RawMessage>,
@@ -223,9 +226,22 @@ struct Walk {
     chunk_infos: u64,
     /// Messages per connection, laser or not.
     counts: HashMap<u32, usize>,
+    /// What the chunks may still unpack to.
+    budget: UnpackBudget,
 }
 
 impl Walk {
+    fn new(budget: UnpackBudget) -> Self {
+        Walk {
+            connections: HashMap::new(),
+            messages: Vec::new(),
+            header: None,
+            chunk_infos: 0,
+            counts: HashMap::new(),
+            budget,
+        }
+    }
+
     /// Walks the records of `buf` from `pos`, the file's or (`in_chunk`) a chunk's; `place`
     /// tells where a buffer position is.
     fn records(
@@ -276,7 +292,8 @@ impl Walk {
         let err = |reason: String| Place::File(at as u64).error(path, reason);
         let compression = rec.str_field("compression").map_err(err)?;
         let size = rec.u32_field("size").map_err(err)? as usize;
-        let (plain, compression) = unpack(data, &compression, size).map_err(err)?;
+        let (plain, compression) =
+            unpack(data, &compression, size, &mut self.budget).map_err(err)?;
         let chunk_at = at as u64;
         let data_at = rec.data_start as u64;
         let place = move |inner: usize| match compression {
@@ -366,11 +383,13 @@ fn starts_record(buf: &[u8], pos: usize) -> bool {
     pos == buf.len() || Record::at(buf, pos).is_ok()
 }
 
-/// A chunk's data unpacked, and the compression's name when it was compressed.
+/// A chunk's data unpacked, its declared `size` taken from `budget` first, and the
+/// compression's name when it was compressed.
 fn unpack<'a>(
     data: &'a [u8],
     compression: &str,
     size: usize,
+    budget: &mut UnpackBudget,
 ) -> Result<(Cow<'a, [u8]>, Option<&'static str>), String> {
     let (name, reader): (&'static str, Box<dyn Read + 'a>) = match compression {
         "none" if data.len() == size => return Ok((Cow::Borrowed(data), None)),
@@ -388,16 +407,21 @@ fn unpack<'a>(
             ))
         }
     };
-    let mut plain = Vec::with_capacity(size.min(MAX_RESERVE_BYTES));
-    reader
-        .take(size as u64 + 1)
-        .read_to_end(&mut plain)
-        .map_err(|e| format!("the {name} chunk does not unpack: {e}"))?;
+    let what = format!("the {name} chunk's header says it");
+    budget.take(size, Some(data.len()), &what)?;
+    // At most `size + 1` bytes: enough to tell a chunk longer than its header says.
+    let plain = unpack_within(reader, size, data.len())
+        .map_err(|e| format!("the {name} chunk does not unpack: {e}"))?
+        .ok_or_else(|| {
+            format!(
+                "the {name} chunk unpacks to {} or more bytes, but its header says {size}",
+                size.saturating_add(1)
+            )
+        })?;
     if plain.len() != size {
         return Err(format!(
-            "the {name} chunk unpacks to {}{} bytes, but its header says {size}",
-            plain.len(),
-            if plain.len() > size { " or more" } else { "" }
+            "the {name} chunk unpacks to {} bytes, but its header says {size}",
+            plain.len()
         ));
     }
     Ok((Cow::Owned(plain), Some(name)))
@@ -652,8 +676,8 @@ mod tests {
     //! A tiny bag writer, and the reader checked against it.
 
     use super::*;
+    use crate::io::test_support::{pack, packed_zeros, Packer};
     use proptest::prelude::*;
-    use std::io::Write;
 
     /// One `name=value` header field.
     fn field_bytes(name: &str, value: &[u8]) -> Vec<u8> {
@@ -741,26 +765,23 @@ mod tests {
     /// A chunk record holding `inner` records, packed as `compression` says.
     fn chunk(compression: &str, inner: &[u8]) -> Vec<u8> {
         let data = match compression {
-            "bz2" => {
-                let mut e = bzip2::write::BzEncoder::new(Vec::new(), bzip2::Compression::fast());
-                e.write_all(inner).unwrap();
-                e.finish().unwrap()
-            }
-            "lz4" => {
-                let mut e = lz4_flex::frame::FrameEncoder::new(Vec::new());
-                e.write_all(inner).unwrap();
-                e.finish().unwrap()
-            }
+            "bz2" => pack(Packer::Bz2, inner),
+            "lz4" => pack(Packer::Lz4, inner),
             _ => inner.to_vec(),
         };
-        let size = (inner.len() as u32).to_le_bytes();
+        packed_chunk(compression, &data, inner.len())
+    }
+
+    /// A chunk record of packed `data` whose header says it unpacks to `size` bytes.
+    fn packed_chunk(compression: &str, data: &[u8], size: usize) -> Vec<u8> {
+        let size = (size as u32).to_le_bytes();
         record(
             &[
                 ("op", &[OP_CHUNK]),
                 ("compression", compression.as_bytes()),
                 ("size", &size),
             ],
-            &data,
+            data,
         )
     }
 
@@ -959,6 +980,92 @@ mod tests {
                 topic("/odom", "nav_msgs/Odometry", 2)
             ]
         );
+    }
+
+    /// Where the first chunk of a bag made by [`bag`] starts \[bytes\].
+    fn first_chunk_at() -> usize {
+        bag(&[]).len()
+    }
+
+    #[test]
+    fn a_chunk_that_says_it_unpacks_past_the_limit_is_refused_before_unpacking() {
+        // A real bomb: 80 MiB of zeros in an LZ4 frame of a few hundred KB, declared honestly.
+        let size = 80 << 20;
+        let data = packed_zeros(Packer::Lz4, size);
+        let bytes = bag(&[packed_chunk("lz4", &data, size)]);
+        let e = parse(&bytes, &ReadOptions::default()).unwrap_err();
+        assert!(
+            matches!(e, IoError::Record { offset, .. } if offset == first_chunk_at() as u64),
+            "{e}"
+        );
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "t.bag: byte {}: the lz4 chunk's header says it unpacks to 83886080 bytes, more \
+                 than its limit of 67108864 bytes, 16× its {} bytes or 64 MiB, whichever is more; is \
+                 it a decompression bomb?",
+                first_chunk_at(),
+                data.len()
+            )
+        );
+    }
+
+    #[test]
+    fn chunks_unpack_within_the_file_s_budget() {
+        let s = &test_scans()[0];
+        let inner = [
+            connection(0, "/scan", LASER_SCAN_TYPE),
+            message(0, s, &laser_message(s, false)),
+        ]
+        .concat();
+        let n = inner.len();
+        for compression in ["bz2", "lz4"] {
+            let bytes = bag(&[chunk(compression, &inner), chunk(compression, &inner)]);
+            let p = Path::new("t.bag");
+            // Both chunks fit a budget of just their size.
+            let walk = walk_bag_within(&bytes, p, UnpackBudget::limited(bytes.len(), 2 * n));
+            assert_eq!(walk.unwrap().messages.len(), 2, "{compression}");
+            // One byte less, and the second chunk is refused: at its offset, naming the limit.
+            let budget = UnpackBudget::limited(bytes.len(), 2 * n - 1);
+            let Err(e) = walk_bag_within(&bytes, p, budget) else {
+                panic!("{compression}: the second chunk passed");
+            };
+            let second = first_chunk_at() + chunk(compression, &inner).len();
+            assert_eq!(
+                e.to_string(),
+                format!(
+                    "t.bag: byte {second}: the {compression} chunk's header says it unpacks to {n} \
+                     bytes, more than the {} bytes left ({n} bytes unpacked before) of the file's limit of {} \
+                     bytes; is it a decompression bomb?",
+                    n - 1,
+                    2 * n - 1
+                )
+            );
+        }
+    }
+
+    #[test]
+    fn a_chunk_that_unpacks_to_more_or_less_than_its_header_says_is_an_error() {
+        let inner = connection(0, "/scan", LASER_SCAN_TYPE);
+        let n = inner.len();
+        for (packer, compression) in [(Packer::Bz2, "bz2"), (Packer::Lz4, "lz4")] {
+            let data = pack(packer, &inner);
+            for (size, want) in [
+                (
+                    n - 1,
+                    format!("the {compression} chunk unpacks to {n} or more bytes"),
+                ),
+                (
+                    n + 1,
+                    format!("the {compression} chunk unpacks to {n} bytes"),
+                ),
+            ] {
+                let bytes = bag(&[packed_chunk(compression, &data, size)]);
+                let e = parse(&bytes, &ReadOptions::default()).unwrap_err();
+                let want = format!("{want}, but its header says {size}");
+                assert!(e.to_string().ends_with(&want), "{e}");
+            }
+        }
     }
 
     proptest! {

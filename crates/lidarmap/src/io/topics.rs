@@ -5,20 +5,15 @@
 use super::cdr::LaserScanMsg;
 use super::rosbag::{laser_scan, LaserBeams};
 use super::rosbag2::{bag_topics, open_rosbag2};
-use super::{read_bytes, IoError, ReadOptions, ScanFormat, StampedScan, ZSTD_MAGIC};
+use super::{read_bytes, IoError, ReadOptions, ScanFormat, StampedScan, UnpackBudget, ZSTD_MAGIC};
 use std::borrow::Cow;
 use std::collections::BTreeMap;
-use std::io::Read;
 use std::path::Path;
 
 /// ROS 2 type of the laser scan messages.
 pub(crate) const LASER_SCAN_TYPE: &str = "sensor_msgs/msg/LaserScan";
 /// ROS 2 type of the multi-echo laser scan messages (the first echo is read).
 pub(crate) const MULTI_ECHO_TYPE: &str = "sensor_msgs/msg/MultiEchoLaserScan";
-
-/// Largest message a zstd frame may unpack to \[bytes\]: far more than any laser scan (a
-/// million beams with intensities are 8 MB), and a bound on what a corrupt frame can allocate.
-const MAX_UNPACKED_MESSAGE_BYTES: u64 = 64 << 20;
 
 /// One topic of a recording.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -126,17 +121,18 @@ pub(crate) fn choose_laser_topic(
     })
 }
 
-/// A CDR laser message as a stamped scan: unpacked if it is a zstd frame (a rosbag2 bag
-/// compressed per message), decoded ([`LaserScanMsg`]), its beams made a scan
-/// (limits from `opts` or the message; negative increments reversed), stamped by its header,
-/// or by `receive_time_s` when the header stamp is zero.
+/// A CDR laser message as a stamped scan: unpacked within `budget` (the file's) if it is a zstd
+/// frame (a rosbag2 bag compressed per message), decoded ([`LaserScanMsg`]), its beams made a
+/// scan (limits from `opts` or the message; negative increments reversed), stamped by its
+/// header, or by `receive_time_s` when the header stamp is zero.
 pub(crate) fn cdr_scan(
     data: &[u8],
     msg_type: &str,
     receive_time_s: f64,
     opts: &ReadOptions,
+    budget: &mut UnpackBudget,
 ) -> Result<StampedScan, String> {
-    let data = unpack_message(data)?;
+    let data = unpack_message(data, budget)?;
     let msg = if msg_type == MULTI_ECHO_TYPE {
         LaserScanMsg::decode_multi_echo(&data)
     } else {
@@ -162,24 +158,16 @@ pub(crate) fn cdr_scan(
     })
 }
 
-/// A message's bytes, unpacked when they are a zstd frame (they start with its magic).
-fn unpack_message(data: &[u8]) -> Result<Cow<'_, [u8]>, String> {
+/// A message's bytes, unpacked within `budget` when they are a zstd frame (they start with its
+/// magic): to at most 16× their size or 64 MiB, and what the file's earlier messages leave.
+fn unpack_message<'a>(data: &'a [u8], budget: &mut UnpackBudget) -> Result<Cow<'a, [u8]>, String> {
     if !data.starts_with(&ZSTD_MAGIC) {
         return Ok(Cow::Borrowed(data));
     }
-    let fail = |e: std::io::Error| format!("the zstd-compressed message does not unpack: {e}");
-    let mut plain = Vec::new();
-    zstd::stream::read::Decoder::with_buffer(data)
-        .map_err(fail)?
-        .take(MAX_UNPACKED_MESSAGE_BYTES + 1)
-        .read_to_end(&mut plain)
-        .map_err(fail)?;
-    if plain.len() as u64 > MAX_UNPACKED_MESSAGE_BYTES {
-        return Err(format!(
-            "the zstd-compressed message unpacks to more than {MAX_UNPACKED_MESSAGE_BYTES} bytes"
-        ));
-    }
-    Ok(Cow::Owned(plain))
+    let what = "the zstd-compressed message";
+    let decoder = zstd::stream::read::Decoder::with_buffer(data)
+        .map_err(|e| format!("{what} does not unpack: {e}"))?;
+    budget.unpack(decoder, data.len(), what).map(Cow::Owned)
 }
 
 /// Why the scans of `topic` are useless when none has a single return, else `None`.
@@ -197,6 +185,7 @@ pub(crate) fn no_returns(scans: &[StampedScan], topic: &str) -> Option<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::io::test_support::{pack, packed_zeros, Packer};
 
     fn topic(name: &str, msg_type: &str, messages: usize) -> TopicInfo {
         TopicInfo {
@@ -235,5 +224,37 @@ mod tests {
             "{e}"
         );
         assert!(topic("/s", "sensor_msgs/MultiEchoLaserScan", 1).is_laser());
+    }
+
+    #[test]
+    fn zstd_messages_unpack_within_the_file_s_budget() {
+        let n = 10_000;
+        let frame = packed_zeros(Packer::Zstd, n);
+        let mut budget = UnpackBudget::limited(100, n);
+        assert_eq!(unpack_message(&frame, &mut budget).unwrap().len(), n);
+        let e = unpack_message(&frame, &mut budget).unwrap_err();
+        assert_eq!(
+            e,
+            "the zstd-compressed message unpacks to more than the 0 bytes left (10000 bytes \
+             unpacked before) of the file's limit of 10000 bytes; is it a decompression bomb?"
+        );
+        let e = unpack_message(&frame, &mut UnpackBudget::limited(100, n - 1)).unwrap_err();
+        assert_eq!(
+            e,
+            "the zstd-compressed message unpacks to more than the file's limit of 9999 bytes; is \
+             it a decompression bomb?"
+        );
+        // Not a zstd frame: as it is, whatever the budget.
+        let plain = [0, 1, 0, 0];
+        let got = unpack_message(&plain, &mut UnpackBudget::limited(4, 0)).unwrap();
+        assert!(matches!(got, Cow::Borrowed(_)));
+        // A damaged frame says so.
+        let mut cut = pack(Packer::Zstd, &[7; 1000]);
+        cut.truncate(cut.len() - 3);
+        let e = unpack_message(&cut, &mut UnpackBudget::of_file(100)).unwrap_err();
+        assert!(
+            e.starts_with("the zstd-compressed message does not unpack: "),
+            "{e}"
+        );
     }
 }
