@@ -1,7 +1,8 @@
 //! Seed corpora for the fuzz targets: small valid inputs of every format, made by the library's
 //! own writers where it has one (CSV, CDR, PCD, PLY, map_server maps, site files) and otherwise
-//! as its tests make them (ROS 1 bags by hand, MCAP with the `mcap` crate, `.db3` with
-//! rusqlite in rosbag2's schema, SCIP replies with the codec's encoder and checksum).
+//! with its tests' writers (ROS 1 bags record by record, MCAP with the `mcap` crate, `.db3` with
+//! rusqlite in rosbag2's schema: `crates/lidarmap/src/io/test_support/`, included below) or as
+//! its tests make them (SCIP replies with the codec's encoder and checksum).
 //!
 //! `cargo run --manifest-path fuzz/Cargo.toml --example seeds [DIR]` writes
 //! `DIR/<target>/seed-<name>` (default DIR: `fuzz/corpus`), replacing earlier seeds of the same
@@ -16,8 +17,14 @@ use lidarmap::io::{to_csv_string, write_csv_scans, Endian, LaserScanMsg, Stamped
 use lidarmap::map::{MergedMap, Placement, SensorCloud, SensorSpec, Site, SiteParams, TreePair};
 use lidarmap::scan::Scan;
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
+
+// The writers the library's io tests use: ROS 1 bags record by record, rosbag2 `.db3` and MCAP
+// files; std and the writer crates only, so they build here too.
+#[path = "../../crates/lidarmap/src/io/test_support/recordings.rs"]
+mod recordings;
+#[path = "../../crates/lidarmap/src/io/test_support/ros1_bag.rs"]
+mod ros1_bag;
 
 type Seeds = Vec<(&'static str, Vec<u8>)>;
 
@@ -254,29 +261,11 @@ fn ros2_messages() -> Vec<(&'static str, &'static str, Vec<u8>)> {
 }
 
 fn mcap_seeds() -> Seeds {
-    let file = |compression| {
-        let opts = mcap::WriteOptions::new()
-            .compression(compression)
-            .profile("ros2");
-        let mut w = opts.create(std::io::Cursor::new(Vec::new())).unwrap();
-        let mut channels = BTreeMap::new();
-        for (i, (topic, ty, data)) in ros2_messages().iter().enumerate() {
-            let id = *channels.entry((*topic, *ty)).or_insert_with(|| {
-                let schema = w.add_schema(ty, "ros2msg", b"").unwrap();
-                w.add_channel(schema, topic, "cdr", &BTreeMap::new())
-                    .unwrap()
-            });
-            let header = mcap::records::MessageHeader {
-                channel_id: id,
-                sequence: i as u32,
-                log_time: 1_000_000_000 * (i as u64 + 1),
-                publish_time: 0,
-            };
-            w.write_to_known_channel(&header, data).unwrap();
-        }
-        w.finish().unwrap();
-        w.into_inner().into_inner()
-    };
+    let messages = ros2_messages();
+    let logged: Vec<recordings::McapMessage> = (messages.iter().enumerate())
+        .map(|(i, (topic, ty, data))| (*topic, *ty, &data[..], 1_000_000_000 * (i as u64 + 1)))
+        .collect();
+    let file = |compression| recordings::mcap_bytes(&logged, compression, None);
     vec![
         ("plain", file(None)),
         ("zstd", file(Some(mcap::Compression::Zstd))),
@@ -284,40 +273,23 @@ fn mcap_seeds() -> Seeds {
     ]
 }
 
-/// rosbag2's sqlite3 schema as Humble writes it, in 512-byte pages to keep the file small.
-const ROSBAG2_SCHEMA: &str = "\
-    PRAGMA page_size = 512;\
-    CREATE TABLE schema(schema_version INTEGER PRIMARY KEY,ros_distro TEXT NOT NULL);\
-    INSERT INTO schema VALUES(3,'humble');\
-    CREATE TABLE metadata(id INTEGER PRIMARY KEY,metadata_version INTEGER NOT NULL,\
-    metadata TEXT NOT NULL);\
-    CREATE TABLE topics(id INTEGER PRIMARY KEY,name TEXT NOT NULL,type TEXT NOT NULL,\
-    serialization_format TEXT NOT NULL,offered_qos_profiles TEXT NOT NULL);\
-    CREATE TABLE messages(id INTEGER PRIMARY KEY,topic_id INTEGER NOT NULL,\
-    timestamp INTEGER NOT NULL, data BLOB NOT NULL);\
-    CREATE INDEX timestamp_idx ON messages (timestamp ASC);";
+/// Bytes of a `.db3` seed's pages: the least SQLite allows, to keep the file small.
+const DB3_PAGE_BYTES: u32 = 512;
 
 fn db3() -> Seeds {
-    let db = rusqlite::Connection::open_in_memory().unwrap();
-    db.execute_batch(ROSBAG2_SCHEMA).unwrap();
+    let messages = ros2_messages();
     let mut ids: BTreeMap<&str, i64> = BTreeMap::new();
-    for (i, (name, ty, data)) in ros2_messages().into_iter().enumerate() {
+    let (mut topics, mut rows) = (Vec::new(), Vec::new());
+    for (i, (name, ty, data)) in messages.iter().enumerate() {
         let next = ids.len() as i64 + 1;
         let id = *ids.entry(name).or_insert_with(|| {
-            db.execute(
-                "INSERT INTO topics VALUES(?1, ?2, ?3, 'cdr', '')",
-                (next, name, ty),
-            )
-            .unwrap();
+            topics.push((next, *name, *ty, "cdr"));
             next
         });
-        db.execute(
-            "INSERT INTO messages(topic_id, timestamp, data) VALUES(?1, ?2, ?3)",
-            (id, 1_700_000_000_000_000_000i64 + i as i64, data),
-        )
-        .unwrap();
+        rows.push((id, 1_700_000_000_000_000_000i64 + i as i64, &data[..]));
     }
-    vec![("humble", db.serialize("main").unwrap().to_vec())]
+    let file = recordings::db3_bytes_paged(DB3_PAGE_BYTES, &topics, &rows);
+    vec![("humble", file)]
 }
 
 /// A map of two placed sensors with three returns each.
@@ -572,108 +544,16 @@ mod scip {
 /// ROS 1 bags, format 2.0, written as the reader's tests write them.
 mod rosbag {
     use super::*;
+    use crate::ros1_bag::{bag, chunk, connection, laser_scan, message, record, OP_INDEX_DATA};
 
-    const MAGIC: &[u8] = b"#ROSBAG V2.0\n";
-    const OP_MESSAGE_DATA: u8 = 0x02;
-    const OP_BAG_HEADER: u8 = 0x03;
-    const OP_INDEX_DATA: u8 = 0x04;
-    const OP_CHUNK: u8 = 0x05;
-    const OP_CHUNK_INFO: u8 = 0x06;
-    const OP_CONNECTION: u8 = 0x07;
-
-    /// One `name=value` header field.
-    fn field(name: &str, value: &[u8]) -> Vec<u8> {
-        let mut f = ((name.len() + 1 + value.len()) as u32)
-            .to_le_bytes()
-            .to_vec();
-        f.extend_from_slice(name.as_bytes());
-        f.push(b'=');
-        f.extend_from_slice(value);
-        f
-    }
-
-    fn record(fields: &[(&str, &[u8])], data: &[u8]) -> Vec<u8> {
-        let header: Vec<u8> = fields.iter().flat_map(|(n, v)| field(n, v)).collect();
-        let mut r = (header.len() as u32).to_le_bytes().to_vec();
-        r.extend(header);
-        r.extend((data.len() as u32).to_le_bytes());
-        r.extend_from_slice(data);
-        r
-    }
-
-    /// The ROS 1 serialisation of a LaserScan of `ranges` (or a MultiEcho, two echoes a beam).
+    /// A LaserScan (or MultiEcho) of `ranges`, stamped `secs` s and 0.5 s.
     fn laser(secs: u32, ranges: &[f32], multi_echo: bool) -> Vec<u8> {
-        let mut m = Vec::new();
-        for v in [7, secs, 500_000_000, 5] {
-            m.extend(u32::to_le_bytes(v));
-        }
-        m.extend(b"laser");
-        let last = -1.0 + 0.5 * (ranges.len().max(1) - 1) as f32;
-        for v in [-1.0f32, last, 0.5, 0.0, 0.1, 0.1, 10.0] {
-            m.extend(v.to_le_bytes());
-        }
-        m.extend((ranges.len() as u32).to_le_bytes());
-        for r in ranges {
-            if multi_echo {
-                m.extend(2u32.to_le_bytes());
-                m.extend(r.to_le_bytes());
-                m.extend(99.0f32.to_le_bytes());
-            } else {
-                m.extend(r.to_le_bytes());
-            }
-        }
-        m.extend(0u32.to_le_bytes()); // No intensities.
-        m
+        laser_scan(secs, 500_000_000, ranges, multi_echo)
     }
 
-    fn connection(conn: u32, topic: &str, msg_type: &str) -> Vec<u8> {
-        let data: Vec<u8> = [("topic", topic), ("type", msg_type), ("md5sum", "*")]
-            .iter()
-            .flat_map(|(n, v)| field(n, v.as_bytes()))
-            .collect();
-        let c = conn.to_le_bytes();
-        let fields: [(&str, &[u8]); 3] = [
-            ("op", &[OP_CONNECTION]),
-            ("conn", &c),
-            ("topic", topic.as_bytes()),
-        ];
-        record(&fields, &data)
-    }
-
-    fn message(conn: u32, secs: u32, data: &[u8]) -> Vec<u8> {
-        let (c, t) = (conn.to_le_bytes(), u64::from(secs).to_le_bytes());
-        record(
-            &[("op", &[OP_MESSAGE_DATA]), ("conn", &c), ("time", &t)],
-            data,
-        )
-    }
-
-    /// A chunk record holding `inner`, packed as `compression` says.
-    fn chunk(compression: &str, inner: &[u8]) -> Vec<u8> {
-        let data = match compression {
-            "bz2" => {
-                let mut e = bzip2::write::BzEncoder::new(Vec::new(), bzip2::Compression::fast());
-                e.write_all(inner).unwrap();
-                e.finish().unwrap()
-            }
-            "lz4" => {
-                let mut e = lz4_flex::frame::FrameEncoder::new(Vec::new());
-                e.write_all(inner).unwrap();
-                e.finish().unwrap()
-            }
-            _ => inner.to_vec(),
-        };
-        let size = (inner.len() as u32).to_le_bytes();
-        let fields: [(&str, &[u8]); 3] = [
-            ("op", &[OP_CHUNK]),
-            ("compression", compression.as_bytes()),
-            ("size", &size),
-        ];
-        record(&fields, &data)
-    }
-
-    /// A closed bag of one chunk: the bag header, the chunk, its index data, then the index.
-    fn bag(compression: &str, multi_echo: bool) -> Vec<u8> {
+    /// A closed bag of one chunk: the bag header, the chunk, its index data, then the index
+    /// (the connections again, the chunk info). The odometry message holds `odometry`.
+    fn closed_bag(compression: &str, multi_echo: bool, odometry: &[u8]) -> Vec<u8> {
         let ty = if multi_echo {
             "sensor_msgs/MultiEchoLaserScan"
         } else {
@@ -681,22 +561,17 @@ mod rosbag {
         };
         let inner = [
             connection(0, "/scan", ty),
-            message(0, 100, &laser(100, &[1.0, 2.0, 0.05, 3.5], multi_echo)),
+            message(0, 100, 0, &laser(100, &[1.0, 2.0, 0.05, 3.5], multi_echo)),
             connection(1, "/odom", "nav_msgs/Odometry"),
-            message(1, 100, b"odometry"),
-            message(0, 101, &laser(101, &[1.5, f32::NAN, 11.0, 3.0], multi_echo)),
+            message(1, 100, 0, odometry),
+            message(
+                0,
+                101,
+                0,
+                &laser(101, &[1.5, f32::NAN, 11.0, 3.0], multi_echo),
+            ),
         ]
         .concat();
-        let header = |index_pos: u64| {
-            let (i, n) = (index_pos.to_le_bytes(), 1u32.to_le_bytes());
-            let fields: [(&str, &[u8]); 4] = [
-                ("op", &[OP_BAG_HEADER]),
-                ("index_pos", &i),
-                ("conn_count", &2u32.to_le_bytes()),
-                ("chunk_count", &n),
-            ];
-            record(&fields, &[b' '; 16])
-        };
         let index_data = {
             let (ver, conn, count) = (1u32.to_le_bytes(), 0u32.to_le_bytes(), 1u32.to_le_bytes());
             let fields: [(&str, &[u8]); 4] = [
@@ -707,33 +582,20 @@ mod rosbag {
             ];
             record(&fields, &[0; 12])
         };
-        // The chunk and its index data, then the index: the connections again, the chunk info.
-        let body = [chunk(compression, &inner), index_data].concat();
-        let index_pos = (MAGIC.len() + header(0).len() + body.len()) as u64;
-        let chunk_info = {
-            let fields: [(&str, &[u8]); 3] = [
-                ("op", &[OP_CHUNK_INFO]),
-                ("ver", &1u32.to_le_bytes()),
-                ("chunk_pos", &0u64.to_le_bytes()),
-            ];
-            record(&fields, &[0; 8])
-        };
-        [
-            MAGIC.to_vec(),
-            header(index_pos),
-            body,
-            connection(0, "/scan", ty),
-            chunk_info,
-        ]
-        .concat()
+        let records = [chunk(compression, &inner), index_data];
+        bag(&records, &[connection(0, "/scan", ty)], 2, 1)
     }
 
     pub fn seeds() -> Seeds {
+        // A chunk packing 64 KiB of zeros some 250-fold: well within the unpack limit (64 MiB
+        // or 16× the packed size), a start for the fuzzer to push its size field past it.
+        let zeros = vec![0; 64 << 10];
         vec![
-            ("none", bag("none", false)),
-            ("bz2", bag("bz2", false)),
-            ("lz4", bag("lz4", false)),
-            ("multi-echo", bag("none", true)),
+            ("none", closed_bag("none", false, b"odometry")),
+            ("bz2", closed_bag("bz2", false, b"odometry")),
+            ("lz4", closed_bag("lz4", false, b"odometry")),
+            ("multi-echo", closed_bag("none", true, b"odometry")),
+            ("lz4-zeros", closed_bag("lz4", false, &zeros)),
         ]
     }
 }

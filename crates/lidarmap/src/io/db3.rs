@@ -226,20 +226,9 @@ mod tests {
 
     use super::*;
     use crate::io::cdr::{Endian, LaserScanMsg};
+    use crate::io::test_support::recordings::{db3_bytes, Db3Message, Db3Topic};
     use crate::io::topics::LASER_SCAN_TYPE;
     use proptest::prelude::*;
-
-    /// rosbag2's Humble schema.
-    const SCHEMA: &str = "\
-        CREATE TABLE schema(schema_version INTEGER PRIMARY KEY,ros_distro TEXT NOT NULL);\
-        CREATE TABLE metadata(id INTEGER PRIMARY KEY,metadata_version INTEGER NOT NULL,\
-        metadata TEXT NOT NULL);\
-        CREATE TABLE topics(id INTEGER PRIMARY KEY,name TEXT NOT NULL,type TEXT NOT NULL,\
-        serialization_format TEXT NOT NULL,offered_qos_profiles TEXT NOT NULL);\
-        CREATE TABLE messages(id INTEGER PRIMARY KEY,topic_id INTEGER NOT NULL,\
-        timestamp INTEGER NOT NULL, data BLOB NOT NULL);\
-        CREATE INDEX timestamp_idx ON messages (timestamp ASC);\
-        INSERT INTO schema VALUES(3,'humble');";
 
     fn scan_msg(nanosec: u32) -> LaserScanMsg {
         LaserScanMsg {
@@ -259,24 +248,12 @@ mod tests {
     }
 
     /// A `.db3` of topics (id, name, type, format) and messages (topic id, timestamp, data).
-    fn db3(topics: &[(i64, &str, &str, &str)], messages: &[(i64, i64, Vec<u8>)]) -> Vec<u8> {
-        let db = Connection::open_in_memory().unwrap();
-        db.execute_batch(SCHEMA).unwrap();
-        for t in topics {
-            db.execute(
-                "INSERT INTO topics VALUES(?1, ?2, ?3, ?4, '')",
-                (t.0, t.1, t.2, t.3),
-            )
-            .unwrap();
-        }
-        for m in messages {
-            db.execute(
-                "INSERT INTO messages(topic_id, timestamp, data) VALUES(?1, ?2, ?3)",
-                (m.0, m.1, &m.2),
-            )
-            .unwrap();
-        }
-        db.serialize("main").unwrap().to_vec()
+    fn db3(topics: &[Db3Topic], messages: &[(i64, i64, Vec<u8>)]) -> Vec<u8> {
+        let rows: Vec<Db3Message> = messages
+            .iter()
+            .map(|(t, ns, d)| (*t, *ns, &d[..]))
+            .collect();
+        db3_bytes(topics, &rows)
     }
 
     fn parse(bytes: &[u8], opts: &ReadOptions) -> Result<Vec<StampedScan>, IoError> {

@@ -470,10 +470,9 @@ mod tests {
     use super::*;
     use crate::io::cdr::{Endian, LaserScanMsg};
     use crate::io::test_support::multi_echo_cdr;
+    use crate::io::test_support::recordings::{mcap_bytes, McapMessage};
     use crate::io::topics::{LASER_SCAN_TYPE, MULTI_ECHO_TYPE};
     use proptest::prelude::*;
-    use std::collections::BTreeMap;
-    use std::io::Cursor;
 
     fn scan_msg(sec: i32, ranges: &[f32]) -> LaserScanMsg {
         LaserScanMsg {
@@ -492,32 +491,16 @@ mod tests {
         }
     }
 
-    /// An MCAP of (topic, schema name, message) triples, chunks compressed as asked.
+    /// An MCAP of (topic, schema name, message) triples, chunks compressed as asked; message
+    /// `i` is logged at `i + 1` s.
     fn mcap_file(
         messages: &[(&str, &str, Vec<u8>)],
         compression: Option<mcap::Compression>,
     ) -> Vec<u8> {
-        let opts = mcap::WriteOptions::new()
-            .compression(compression)
-            .profile("ros2");
-        let mut w = opts.create(Cursor::new(Vec::new())).unwrap();
-        let mut channels = BTreeMap::new();
-        for (i, (topic, ty, data)) in messages.iter().enumerate() {
-            let id = *channels.entry((*topic, *ty)).or_insert_with(|| {
-                let schema = w.add_schema(ty, "ros2msg", b"").unwrap();
-                w.add_channel(schema, topic, CDR_ENCODING, &BTreeMap::new())
-                    .unwrap()
-            });
-            let header = mcap::records::MessageHeader {
-                channel_id: id,
-                sequence: i as u32,
-                log_time: 1_000_000_000 * (i as u64 + 1),
-                publish_time: 0,
-            };
-            w.write_to_known_channel(&header, data).unwrap();
-        }
-        w.finish().unwrap();
-        w.into_inner().into_inner()
+        let logged: Vec<McapMessage> = (messages.iter().enumerate())
+            .map(|(i, (topic, ty, data))| (*topic, *ty, &data[..], 1_000_000_000 * (i as u64 + 1)))
+            .collect();
+        mcap_bytes(&logged, compression, None)
     }
 
     fn parse(bytes: &[u8], opts: &ReadOptions) -> Result<Vec<StampedScan>, IoError> {

@@ -673,35 +673,12 @@ impl<'a> Reader<'a> {
 
 #[cfg(test)]
 mod tests {
-    //! A tiny bag writer, and the reader checked against it.
+    //! Bags written record by record (`io::test_support::ros1_bag`), read back.
 
     use super::*;
+    use crate::io::test_support::ros1_bag::{self, chunk, chunk_info, connection, packed_chunk};
     use crate::io::test_support::{pack, packed_zeros, Packer};
     use proptest::prelude::*;
-
-    /// One `name=value` header field.
-    fn field_bytes(name: &str, value: &[u8]) -> Vec<u8> {
-        let mut f = ((name.len() + 1 + value.len()) as u32)
-            .to_le_bytes()
-            .to_vec();
-        f.extend_from_slice(name.as_bytes());
-        f.push(b'=');
-        f.extend_from_slice(value);
-        f
-    }
-
-    fn record(fields: &[(&str, &[u8])], data: &[u8]) -> Vec<u8> {
-        let header: Vec<u8> = fields.iter().flat_map(|(n, v)| field_bytes(n, v)).collect();
-        let mut r = (header.len() as u32).to_le_bytes().to_vec();
-        r.extend(header);
-        r.extend((data.len() as u32).to_le_bytes());
-        r.extend_from_slice(data);
-        r
-    }
-
-    fn time(secs: u32, nsecs: u32) -> [u8; 8] {
-        (u64::from(secs) | u64::from(nsecs) << 32).to_le_bytes()
-    }
 
     /// A test LaserScan: beams from −1 rad by 0.5 rad, ranges limited to [0.1, 10] m.
     #[derive(Debug, Clone)]
@@ -711,108 +688,20 @@ mod tests {
         ranges: Vec<f32>,
     }
 
-    /// The ROS 1 serialisation of a LaserScan (or MultiEcho with one echo a beam).
+    /// The ROS 1 serialisation of a LaserScan (or MultiEcho with two echoes a beam).
     fn laser_message(s: &TestScan, multi_echo: bool) -> Vec<u8> {
-        let mut m = Vec::new();
-        m.extend(7u32.to_le_bytes());
-        m.extend(s.secs.to_le_bytes());
-        m.extend(s.nsecs.to_le_bytes());
-        m.extend(5u32.to_le_bytes());
-        m.extend(b"laser");
-        let last = -1.0 + 0.5 * (s.ranges.len().max(1) - 1) as f32;
-        for v in [-1.0f32, last, 0.5, 0.0, 0.1, 0.1, 10.0] {
-            m.extend(v.to_le_bytes());
-        }
-        m.extend((s.ranges.len() as u32).to_le_bytes());
-        for r in &s.ranges {
-            if multi_echo {
-                m.extend(2u32.to_le_bytes());
-                m.extend(r.to_le_bytes());
-                m.extend(99.0f32.to_le_bytes());
-            } else {
-                m.extend(r.to_le_bytes());
-            }
-        }
-        m.extend(0u32.to_le_bytes()); // No intensities.
-        m
+        ros1_bag::laser_scan(s.secs, s.nsecs, &s.ranges, multi_echo)
     }
 
-    fn connection(conn: u32, topic: &str, msg_type: &str) -> Vec<u8> {
-        let data: Vec<u8> = [("topic", topic), ("type", msg_type), ("md5sum", "*")]
-            .iter()
-            .flat_map(|(n, v)| field_bytes(n, v.as_bytes()))
-            .collect();
-        let c = conn.to_le_bytes();
-        record(
-            &[
-                ("op", &[OP_CONNECTION]),
-                ("conn", &c),
-                ("topic", topic.as_bytes()),
-            ],
-            &data,
-        )
-    }
-
+    /// A message data record on `conn`, received at the scan's stamp.
     fn message(conn: u32, s: &TestScan, msg: &[u8]) -> Vec<u8> {
-        let c = conn.to_le_bytes();
-        let t = time(s.secs, s.nsecs);
-        record(
-            &[("op", &[OP_MESSAGE_DATA]), ("conn", &c), ("time", &t)],
-            msg,
-        )
+        ros1_bag::message(conn, s.secs, s.nsecs, msg)
     }
 
-    /// A chunk record holding `inner` records, packed as `compression` says.
-    fn chunk(compression: &str, inner: &[u8]) -> Vec<u8> {
-        let data = match compression {
-            "bz2" => pack(Packer::Bz2, inner),
-            "lz4" => pack(Packer::Lz4, inner),
-            _ => inner.to_vec(),
-        };
-        packed_chunk(compression, &data, inner.len())
-    }
-
-    /// A chunk record of packed `data` whose header says it unpacks to `size` bytes.
-    fn packed_chunk(compression: &str, data: &[u8], size: usize) -> Vec<u8> {
-        let size = (size as u32).to_le_bytes();
-        record(
-            &[
-                ("op", &[OP_CHUNK]),
-                ("compression", compression.as_bytes()),
-                ("size", &size),
-            ],
-            data,
-        )
-    }
-
-    /// A chunk info record (its fields are not read).
-    fn chunk_info() -> Vec<u8> {
-        let fields: [(&str, &[u8]); 3] = [
-            ("op", &[OP_CHUNK_INFO]),
-            ("ver", &1u32.to_le_bytes()),
-            ("chunk_pos", &0u64.to_le_bytes()),
-        ];
-        record(&fields, &[0; 8])
-    }
-
-    /// A bag of `chunks`, closed: its header points at an index of one chunk info per chunk.
+    /// A bag of `chunks` on one connection, closed: its header points at an index of one chunk
+    /// info per chunk.
     fn bag(chunks: &[Vec<u8>]) -> Vec<u8> {
-        let header = |index_pos: u64| {
-            let (i, n) = (index_pos.to_le_bytes(), (chunks.len() as u32).to_le_bytes());
-            let fields: [(&str, &[u8]); 4] = [
-                ("op", &[OP_BAG_HEADER]),
-                ("index_pos", &i),
-                ("conn_count", &1u32.to_le_bytes()),
-                ("chunk_count", &n),
-            ];
-            record(&fields, &[b' '; 64])
-        };
-        let mut body: Vec<u8> = chunks.concat();
-        let index_pos = (ROSBAG_MAGIC.len() + header(0).len() + body.len()) as u64;
-        for _ in chunks {
-            body.extend(chunk_info());
-        }
-        [ROSBAG_MAGIC.to_vec(), header(index_pos), body].concat()
+        ros1_bag::bag(chunks, &[], 1, chunks.len() as u32)
     }
 
     fn test_scans() -> Vec<TestScan> {

@@ -1,5 +1,10 @@
 //! What the io unit tests share: the compressors the readers unpack (for packed fixtures and
-//! decompression bombs) and a hand-written CDR multi-echo message.
+//! decompression bombs), a hand-written CDR multi-echo message, the ROS 2 recordings that the
+//! integration tests write too ([`recordings`]), and the ROS 1 bag writer that the fuzz seeds
+//! use too ([`ros1_bag`]).
+
+pub(crate) mod recordings;
+pub(crate) mod ros1_bag;
 
 use super::cdr::Endian;
 use std::io::Write;

@@ -444,6 +444,7 @@ fn urg_log_exp1_has_756_scans_of_682_beams() {
 // ROS 2 recordings: MCAP files written with the `mcap` crate and rosbag2 `.db3` files written
 // with rusqlite (rosbag2's schema), each read back exactly; bad input named by file and place.
 
+use crate::recordings::{db3_bytes, mcap_bytes, Db3Message, Db3Topic, McapMessage};
 use lidarmap::io::{list_topics, Endian, LaserScanMsg, TopicInfo, MCAP_MAGIC, SQLITE_MAGIC};
 use lidarmap::map::SensorSpec;
 use std::collections::BTreeMap;
@@ -497,33 +498,13 @@ pub(crate) fn assert_reads_as(got: &StampedScan, msg: &LaserScanMsg) {
 /// A message of a recording: topic, type, CDR bytes, log time [ns].
 pub(crate) type BagMessage = (&'static str, &'static str, Vec<u8>, u64);
 
-/// An MCAP of the messages, written with the `mcap` crate.
+/// An MCAP of the messages, written with the `mcap` crate in chunks of 16 KiB.
 pub(crate) fn write_mcap(path: &Path, messages: &[BagMessage], zstd: bool) {
     let compression = zstd.then_some(mcap::Compression::Zstd);
-    let opts = mcap::WriteOptions::new()
-        .compression(compression)
-        .profile("ros2")
-        .chunk_size(Some(16 * 1024));
-    let mut w = opts
-        .create(std::io::Cursor::new(Vec::new()))
-        .expect("an MCAP writer");
-    let mut channels = BTreeMap::new();
-    for (seq, (topic, ty, data, log_time)) in messages.iter().enumerate() {
-        let id = *channels.entry(*topic).or_insert_with(|| {
-            let schema = w.add_schema(ty, "ros2msg", b"").unwrap();
-            w.add_channel(schema, topic, "cdr", &BTreeMap::new())
-                .unwrap()
-        });
-        let header = mcap::records::MessageHeader {
-            channel_id: id,
-            sequence: seq as u32,
-            log_time: *log_time,
-            publish_time: *log_time,
-        };
-        w.write_to_known_channel(&header, data).unwrap();
-    }
-    w.finish().unwrap();
-    write_atomic(path, &w.into_inner().into_inner()).unwrap();
+    let messages: Vec<McapMessage> = (messages.iter())
+        .map(|(topic, ty, data, log_time)| (*topic, *ty, &data[..], *log_time))
+        .collect();
+    write_atomic(path, &mcap_bytes(&messages, compression, Some(16 * 1024))).unwrap();
 }
 
 /// Two laser topics of different byte order, each of 3 messages, and an odometry topic.
@@ -790,41 +771,21 @@ fn mcap_bad_input_names_file_and_place() {
     assert!(e.contains(": /scan message 0: range limits [0.023"), "{e}");
 }
 
-/// rosbag2's sqlite3 schema as Humble writes it.
-const ROSBAG2_SCHEMA: &str = "\
-    CREATE TABLE schema(schema_version INTEGER PRIMARY KEY,ros_distro TEXT NOT NULL);\
-    INSERT INTO schema VALUES(3,'humble');\
-    CREATE TABLE metadata(id INTEGER PRIMARY KEY,metadata_version INTEGER NOT NULL,\
-    metadata TEXT NOT NULL);\
-    CREATE TABLE topics(id INTEGER PRIMARY KEY,name TEXT NOT NULL,type TEXT NOT NULL,\
-    serialization_format TEXT NOT NULL,offered_qos_profiles TEXT NOT NULL);\
-    CREATE TABLE messages(id INTEGER PRIMARY KEY,topic_id INTEGER NOT NULL,\
-    timestamp INTEGER NOT NULL, data BLOB NOT NULL);\
-    CREATE INDEX timestamp_idx ON messages (timestamp ASC);";
-
-/// A `.db3` file of the messages, written as rosbag2's sqlite3 storage does.
+/// A `.db3` file of the messages, as rosbag2's sqlite3 storage writes them: topics numbered from
+/// 1 as they first come, serialised as CDR.
 pub(crate) fn write_db3(path: &Path, messages: &[BagMessage]) {
-    let _ = std::fs::remove_file(path);
-    let db = rusqlite::Connection::open(path).unwrap();
-    db.execute_batch(ROSBAG2_SCHEMA).unwrap();
     let mut ids: BTreeMap<&str, i64> = BTreeMap::new();
+    let mut topics: Vec<Db3Topic> = Vec::new();
+    let mut rows: Vec<Db3Message> = Vec::new();
     for (name, ty, data, t) in messages {
         let next = ids.len() as i64 + 1;
         let id = *ids.entry(name).or_insert_with(|| {
-            db.execute(
-                "INSERT INTO topics(id, name, type, serialization_format, offered_qos_profiles) \
-                 VALUES(?1, ?2, ?3, 'cdr', '')",
-                (next, name, ty),
-            )
-            .unwrap();
+            topics.push((next, name, ty, "cdr"));
             next
         });
-        db.execute(
-            "INSERT INTO messages(topic_id, timestamp, data) VALUES(?1, ?2, ?3)",
-            (id, *t as i64, data),
-        )
-        .unwrap();
+        rows.push((id, *t as i64, data));
     }
+    write_atomic(path, &db3_bytes(&topics, &rows)).unwrap();
 }
 
 #[test]

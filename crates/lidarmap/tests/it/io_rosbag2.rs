@@ -51,6 +51,14 @@ fn metadata(storage: &str, files: &[&str], format: &str, mode: &str) -> String {
     yaml
 }
 
+/// The messages, each one's data a zstd frame (rosbag2's `compression_mode: MESSAGE`).
+fn zstd_each(messages: &[BagMessage]) -> Vec<BagMessage> {
+    let pack = |data: &[u8]| zstd::encode_all(data, ZSTD_LEVEL).unwrap();
+    (messages.iter())
+        .map(|(t, ty, data, time)| (*t, *ty, pack(data), *time))
+        .collect()
+}
+
 /// A rosbag2 folder of the messages split into parts named `{stem}_{i}.{ext}`, the first at
 /// index 9 so that their names do not sort in recording order (`_10` < `_9`); with `zstd_file`
 /// each part is compressed whole (`.zstd` appended), with `zstd_message` each message.
@@ -63,17 +71,11 @@ fn split_bag(
     zstd_message: bool,
 ) -> PathBuf {
     let folder = temp_dir(name);
-    let messages: Vec<BagMessage> = messages
-        .iter()
-        .map(|(t, ty, data, time)| {
-            let data = if zstd_message {
-                zstd::encode_all(&data[..], ZSTD_LEVEL).unwrap()
-            } else {
-                data.clone()
-            };
-            (*t, *ty, data, *time)
-        })
-        .collect();
+    let messages = if zstd_message {
+        zstd_each(messages)
+    } else {
+        messages.to_vec()
+    };
     let bounds: Vec<usize> = [0]
         .into_iter()
         .chain(cuts.iter().copied())
@@ -279,17 +281,7 @@ fn bad_rosbag2_folders_name_the_file() {
     // A corrupt zstd frame in one message: the part, the row and the frame are named.
     let folder = split_bag("bad-frame", "db3", &messages, &[4], false, true);
     let part = folder.join("bad-frame_10.db3");
-    let mut damaged: Vec<BagMessage> = messages[4..]
-        .iter()
-        .map(|(t, ty, data, time)| {
-            (
-                *t,
-                *ty,
-                zstd::encode_all(&data[..], ZSTD_LEVEL).unwrap(),
-                *time,
-            )
-        })
-        .collect();
+    let mut damaged = zstd_each(&messages[4..]);
     let n = damaged[0].2.len();
     damaged[0].2.truncate(n / 2);
     write_db3(&part, &damaged);
