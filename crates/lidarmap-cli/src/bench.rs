@@ -222,7 +222,7 @@ fn map_report(args: MapArgs) -> anyhow::Result<()> {
     println!(
         "\nErrors: of the placed sensors other than the reference, against the truth. `off`: \
          placed more than {PLACED_TOL_M} m or {PLACED_TOL_DEG}° off. Time: build_map (every \
-         pair registered, loop check, optimisation), not the simulation."
+         pair registered, vote, loop check, optimisation, free-space check), not the simulation."
     );
     Ok(())
 }

@@ -146,7 +146,7 @@ pub fn summary(
         .count();
     let _ = writeln!(
         out,
-        "pairs: {} registered, {matched} matched; {} tree, {} loop, {} dropped by the loop check",
+        "pairs: {} registered, {matched} matched; {} tree, {} loop, {} dropped (vote, loop or free-space check)",
         result.pairs.len(),
         count(&|u| *u == PairUse::Tree),
         count(&|u| *u == PairUse::Loop),

@@ -426,6 +426,33 @@ fn scattered_wrong_edges_that_outweigh_the_right_ones_in_sum_lose_the_vote() {
     assert_pose_eq(guess, world[0], 0.1, "sensor 0");
 }
 
+#[test]
+fn each_component_votes_on_its_own() {
+    // Two separate rooms of six sensors, every pair in each measured, one wrong pair in each:
+    // the vote runs per component, from its own best seed.
+    let mut rng = ChaCha8Rng::seed_from_u64(SEED + 3);
+    let (_, first) = random_graph(6, &mut rng);
+    let (_, second) = random_graph(6, &mut rng);
+    let mut edges = first;
+    let offset = edges.len();
+    edges.extend(second.into_iter().map(|e| Edge {
+        from: e.from + 6,
+        to: e.to + 6,
+        ..e
+    }));
+    let wrong = [2, offset + 7];
+    for &k in &wrong {
+        edges[k].from_to = edges[k].from_to * Pose2::new(1.5, 0.5, 30f64.to_radians());
+    }
+    let report = check_cycles(12, &edges, &CycleParams::default()).unwrap();
+    let dropped: Vec<usize> = (0..edges.len())
+        .filter(|&k| matches!(report.edge_use[k], EdgeUse::Dropped { .. }))
+        .collect();
+    assert_eq!(dropped, wrong, "{:?}", report.edge_use);
+    assert_eq!(report.tree.len(), 10);
+    assert_eq!(report.components, [vec![0; 6], vec![1; 6]].concat());
+}
+
 /// Eight poses on a circle of radius 5 m, each facing along it.
 fn ring_world() -> Vec<Pose2> {
     (0..8)
