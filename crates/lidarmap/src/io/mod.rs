@@ -423,7 +423,7 @@ impl ScanFormat {
     /// to three) all hold 707 numbers.
     pub fn detect(path: &Path, bytes: &[u8]) -> Option<ScanFormat> {
         let mut head = Vec::new();
-        let (head, whole) = if let Some(unpack) = unpacker(bytes) {
+        let (head, whole) = if let Some((_, unpack)) = unpacker(bytes) {
             // A truncated or corrupt stream still gives the bytes decoded so far.
             let _ = unpack.take(SNIFF_BYTES as u64).read_to_end(&mut head);
             let whole = head.len() < SNIFF_BYTES;
@@ -660,13 +660,8 @@ fn read_bytes(path: &Path) -> Result<Vec<u8>, IoError> {
 /// The bytes of the file at `path`, unpacked within `budget` when they start with the gzip or
 /// the zstd magic, else as they are.
 fn unpack_file(bytes: Vec<u8>, path: &Path, mut budget: UnpackBudget) -> Result<Vec<u8>, IoError> {
-    let Some(unpack) = unpacker(&bytes) else {
+    let Some((name, unpack)) = unpacker(&bytes) else {
         return Ok(bytes);
-    };
-    let name = if bytes.starts_with(&GZIP_MAGIC) {
-        "gzip"
-    } else {
-        "zstd"
     };
     let what = format!("the {name}-compressed file");
     budget
@@ -677,16 +672,17 @@ fn unpack_file(bytes: Vec<u8>, path: &Path, mut budget: UnpackBudget) -> Result<
         })
 }
 
-/// A reader of the unpacked bytes when `bytes` start with the gzip or the zstd magic.
-fn unpacker(bytes: &[u8]) -> Option<Box<dyn Read + '_>> {
+/// The compression's name and a reader of the unpacked bytes when `bytes` start with the gzip
+/// or the zstd magic.
+fn unpacker(bytes: &[u8]) -> Option<(&'static str, Box<dyn Read + '_>)> {
     if bytes.starts_with(&GZIP_MAGIC) {
-        return Some(Box::new(flate2::read::MultiGzDecoder::new(bytes)));
+        return Some(("gzip", Box::new(flate2::read::MultiGzDecoder::new(bytes))));
     }
     if bytes.starts_with(&ZSTD_MAGIC) {
         // Creating a decoder fails only when zstd cannot allocate its context.
         return zstd::stream::read::Decoder::with_buffer(bytes)
             .ok()
-            .map(|d| Box::new(d) as Box<dyn Read + '_>);
+            .map(|d| ("zstd", Box::new(d) as Box<dyn Read + '_>));
     }
     None
 }

@@ -43,6 +43,7 @@
 
 use super::cycles::UncertainPose;
 use super::pose_graph::Edge;
+use super::tree::components;
 use crate::geometry::{angle_diff, Pose2};
 use nalgebra::Vector3;
 use std::cmp::Ordering;
@@ -84,16 +85,17 @@ pub(super) fn consensus(
         incident: &incident,
         chi2_threshold,
     };
-    let mut seen = vec![false; n];
+    let usable: Vec<usize> = (0..edges.len())
+        .filter(|&k| measured[k].is_some())
+        .collect();
+    let mut members = vec![Vec::new(); n];
+    for (v, id) in components(n, edges, &usable).into_iter().enumerate() {
+        if !incident[v].is_empty() {
+            members[id].push(v);
+        }
+    }
     let mut rejected = Vec::new();
-    for start in 0..n {
-        if seen[start] || incident[start].is_empty() {
-            continue;
-        }
-        let component = sites.component(start);
-        for &v in &component {
-            seen[v] = true;
-        }
+    for component in members.iter().filter(|m| !m.is_empty()) {
         let best = component
             .iter()
             .map(|&seed| sites.grow(seed))
@@ -142,23 +144,6 @@ struct Decision {
 }
 
 impl Sites<'_> {
-    /// Every sensor reached from `start` over usable edges, ascending.
-    fn component(&self, start: usize) -> Vec<usize> {
-        let mut seen = vec![false; self.incident.len()];
-        let mut stack = vec![start];
-        seen[start] = true;
-        while let Some(u) = stack.pop() {
-            for &k in &self.incident[u] {
-                let v = self.other(k, u);
-                if !seen[v] {
-                    seen[v] = true;
-                    stack.push(v);
-                }
-            }
-        }
-        (0..seen.len()).filter(|&v| seen[v]).collect()
-    }
-
     fn other(&self, k: usize, u: usize) -> usize {
         let e = &self.edges[k];
         if e.from == u {

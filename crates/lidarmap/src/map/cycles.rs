@@ -234,35 +234,27 @@ pub fn check_cycles_excluding(
             })
         })
         .collect();
-    for (k, reason) in excluded {
-        if let Some(slot) = edge_use.get_mut(*k).filter(|u| u.is_none()) {
-            *slot = Some(EdgeUse::Dropped {
-                reason: reason.clone(),
-            });
-        }
-    }
+    let unmarked: Vec<(usize, String)> = excluded
+        .iter()
+        .filter(|(k, _)| edge_use.get(*k).is_some_and(Option::is_none))
+        .cloned()
+        .collect();
+    mark_dropped(&mut edge_use, &unmarked);
     let measured = floored(edges, &edge_use, params);
     // 2. The vote at every sensor: set aside the edges that lose it.
     let outvoted: Vec<(usize, String)> = consensus(n, edges, &measured, params.chi2_threshold)
         .iter()
         .map(|r| (r.edge, outvoted_reason(r, &edges[r.edge])))
         .collect();
-    for (k, reason) in &outvoted {
-        edge_use[*k] = Some(EdgeUse::Dropped {
-            reason: reason.clone(),
-        });
-    }
+    mark_dropped(&mut edge_use, &outvoted);
     // 3.–4. Forest, fundamental cycles, drop the edge most to blame, until all are consistent.
     let mut rounds = Rounds::run(n, edges, &measured, &edge_use, params);
-    for (k, reason) in &rounds.dropped {
-        edge_use[*k] = Some(EdgeUse::Dropped {
-            reason: reason.clone(),
-        });
-    }
+    mark_dropped(&mut edge_use, &rounds.dropped);
+    let voted = outvoted.len();
     rounds.dropped.splice(0..0, outvoted);
     // 5. Second chance for the dropped edges against the final forest.
     let mut readmitted = Vec::new();
-    for (k, reason) in &mut rounds.dropped {
+    for (slot, (k, reason)) in rounds.dropped.iter_mut().enumerate() {
         let Some(cycle) = close_cycle(*k, edges, &measured, &rounds.forest, params) else {
             continue;
         };
@@ -270,7 +262,7 @@ pub fn check_cycles_excluding(
             edge_use[*k] = None;
             readmitted.push(*k);
             rounds.cycles.push(cycle);
-        } else if reason.starts_with(OUTVOTED) {
+        } else if slot < voted {
             // The vote's evidence, and the cycle's.
             let off = cycle.error.target_from_source;
             *reason = format!(
@@ -315,13 +307,19 @@ pub fn check_cycles_excluding(
     })
 }
 
-/// How the reason of an edge that lost the vote at a sensor starts.
-const OUTVOTED: &str = "outvoted at its";
+/// Labels each `(edge, reason)` dropped with its reason.
+fn mark_dropped(edge_use: &mut [Option<EdgeUse>], dropped: &[(usize, String)]) {
+    for (k, reason) in dropped {
+        edge_use[*k] = Some(EdgeUse::Dropped {
+            reason: reason.clone(),
+        });
+    }
+}
 
 /// Why an edge lost the vote (step 2).
 fn outvoted_reason(r: &Rejection, edge: &Edge) -> String {
     format!(
-        "{OUTVOTED} {} sensor: {} other pair{} (confidence {:.2}) agree on a pose {:.2} m / {:.1}° \
+        "outvoted at its {} sensor: {} other pair{} (confidence {:.2}) agree on a pose {:.2} m / {:.1}° \
          from the one it gives",
         if r.sensor == edge.from { "first" } else { "second" },
         r.winners,

@@ -219,11 +219,12 @@ impl UnionFind {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use nalgebra::Matrix3;
 
-    fn edge(from: usize, to: usize, confidence: f64) -> Edge {
+    /// An edge 1 m along x with a tight covariance.
+    pub(crate) fn edge(from: usize, to: usize, confidence: f64) -> Edge {
         Edge {
             from,
             to,

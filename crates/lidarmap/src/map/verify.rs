@@ -32,9 +32,10 @@
 //! per pair and recomputed only where the relative pose moved.
 //!
 //! Complexity: n(n − 1)/2 consistency tests for n placed sensors (about 1 ms each on 1081-beam
-//! scans; in parallel), then O(C·n + n·E) per cut for C conflicts and E kept edges.
+//! scans; in parallel), then O(C·n + n·(n + E)) per cut for C conflicts and E kept edges.
 
 use super::pose_graph::Edge;
+use super::tree::RootedForest;
 use crate::geometry::Pose2;
 use crate::params::{check_closed, check_range};
 use crate::register::{consistency_at, PreparedScan, RegisterParams};
@@ -219,131 +220,91 @@ pub(super) fn cuts(
     root: usize,
     conflicts: &[Conflict],
 ) -> Vec<Cut> {
-    let hung = Hung::new(n, edges, tree, root);
+    let forest = RootedForest::new(n, edges, tree, root);
+    // The sensor below each tree edge (its end farther from the root).
+    let child = |k: usize| {
+        let e = &edges[k];
+        if forest.parent[e.to] == Some((e.from, k)) {
+            e.to
+        } else {
+            e.from
+        }
+    };
     let mut keep = keep.to_vec();
-    let mut open: Vec<&Conflict> = conflicts
+    // Every open conflict with the tree edges between its two sensors.
+    let mut open: Vec<(Conflict, Vec<usize>)> = conflicts
         .iter()
-        .filter(|c| hung.reached(c.a) && hung.reached(c.b))
+        .filter_map(|c| {
+            let path = forest.path(c.a, c.b)?;
+            Some((*c, path.into_iter().map(|(_, k)| k).collect()))
+        })
         .collect();
     let mut cuts = Vec::new();
-    while !open.is_empty() {
-        // How many open conflicts each tree edge (named by its child sensor) lies between.
-        let mut count = vec![0usize; n];
-        for c in &open {
-            hung.for_each_on_path(c.a, c.b, |child| count[child] += 1);
+    loop {
+        let mut count = vec![0usize; edges.len()];
+        for (_, path) in &open {
+            for &k in path {
+                count[k] += 1;
+            }
         }
-        let crossing = |child: usize| -> Vec<usize> {
-            let mut crossing: Vec<usize> = keep
-                .iter()
-                .copied()
-                .filter(|&k| hung.below(edges[k].from, child) != hung.below(edges[k].to, child))
-                .collect();
-            crossing.sort_unstable();
-            crossing
-        };
-        let confidence = |ks: &[usize]| -> f64 { ks.iter().map(|&k| edges[k].confidence).sum() };
-        let Some(best) = (0..n).filter(|&v| count[v] > 0).max_by(|&u, &v| {
-            count[u].cmp(&count[v]).then_with(|| {
-                confidence(&crossing(v))
-                    .total_cmp(&confidence(&crossing(u)))
-                    .then(v.cmp(&u))
+        // Each tree edge between open conflicts: the kept edges across its split and their
+        // total confidence. The most conflicts win, then the least confidence, then the lower
+        // child sensor.
+        let best = tree
+            .iter()
+            .copied()
+            .filter(|&k| count[k] > 0)
+            .map(|k| {
+                let below = subtree(&forest, child(k));
+                let mut across: Vec<usize> = keep
+                    .iter()
+                    .copied()
+                    .filter(|&j| below[edges[j].from] != below[edges[j].to])
+                    .collect();
+                across.sort_unstable();
+                let confidence: f64 = across.iter().map(|&j| edges[j].confidence).sum();
+                (k, across, confidence)
             })
-        }) else {
+            .max_by(|(a, _, conf_a), (b, _, conf_b)| {
+                count[*a]
+                    .cmp(&count[*b])
+                    .then(conf_b.total_cmp(conf_a))
+                    .then(child(*b).cmp(&child(*a)))
+            });
+        let Some((k, across, _)) = best else {
             break;
         };
-        let separated = |c: &&Conflict| hung.below(c.a, best) != hung.below(c.b, best);
-        let worst = **open.iter().find(|c| separated(c)).expect("counted");
-        let edges_cut = crossing(best);
-        keep.retain(|k| edges_cut.binary_search(k).is_err());
+        let Some(&(worst, _)) = open.iter().find(|(_, path)| path.contains(&k)) else {
+            break;
+        };
+        keep.retain(|j| across.binary_search(j).is_err());
         cuts.push(Cut {
-            edges: edges_cut,
-            conflicts: count[best],
+            edges: across,
+            conflicts: count[k],
             worst,
         });
-        open.retain(|c| !separated(c));
+        open.retain(|(_, path)| !path.contains(&k));
     }
     cuts
 }
 
-/// A tree hung from its root: parents, depths and the entry/exit times of a depth-first walk.
-struct Hung {
-    parent: Vec<Option<usize>>,
-    depth: Vec<usize>,
-    enter: Vec<usize>,
-    exit: Vec<usize>,
-}
-
-impl Hung {
-    fn new(n: usize, edges: &[Edge], tree: &[usize], root: usize) -> Hung {
-        let mut adjacent = vec![Vec::new(); n];
-        for &k in tree {
-            adjacent[edges[k].from].push(edges[k].to);
-            adjacent[edges[k].to].push(edges[k].from);
-        }
-        let mut hung = Hung {
-            parent: vec![None; n],
-            depth: vec![0; n],
-            enter: vec![usize::MAX; n],
-            exit: vec![0; n],
-        };
-        let mut clock = 0;
-        // (node, next neighbour to visit)
-        let mut stack = vec![(root, 0)];
-        hung.enter[root] = clock;
-        while let Some(&mut (u, ref mut next)) = stack.last_mut() {
-            if let Some(&v) = adjacent[u].get(*next) {
-                *next += 1;
-                if hung.enter[v] == usize::MAX {
-                    clock += 1;
-                    hung.enter[v] = clock;
-                    hung.parent[v] = Some(u);
-                    hung.depth[v] = hung.depth[u] + 1;
-                    stack.push((v, 0));
-                }
-            } else {
-                hung.exit[u] = clock;
-                stack.pop();
-            }
-        }
-        hung
-    }
-
-    fn reached(&self, v: usize) -> bool {
-        self.enter[v] != usize::MAX
-    }
-
-    /// Whether `v` is in the subtree of `top` (`top` included).
-    fn below(&self, v: usize, top: usize) -> bool {
-        self.reached(v) && self.enter[top] <= self.enter[v] && self.enter[v] <= self.exit[top]
-    }
-
-    /// Calls `f(child)` for every tree edge on the path between `a` and `b`, each named by its
-    /// lower end.
-    fn for_each_on_path(&self, mut a: usize, mut b: usize, mut f: impl FnMut(usize)) {
-        while a != b {
-            if self.depth[a] < self.depth[b] {
-                std::mem::swap(&mut a, &mut b);
-            }
-            f(a);
-            a = self.parent[a].expect("not the root: deeper than the other end");
+/// Which sensors lie in the subtree of `top` (`top` included).
+fn subtree(forest: &RootedForest, top: usize) -> Vec<bool> {
+    let mut below = vec![false; forest.parent.len()];
+    below[top] = true;
+    // Breadth-first order: every parent comes before its children.
+    for &v in &forest.order {
+        if let Some((parent, _)) = forest.parent[v] {
+            below[v] |= below[parent];
         }
     }
+    below
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Matrix3;
-
-    fn edge(from: usize, to: usize, confidence: f64) -> Edge {
-        Edge {
-            from,
-            to,
-            from_to: Pose2::IDENTITY,
-            covariance: Matrix3::identity() * 1e-4,
-            confidence,
-        }
-    }
+    use crate::map::tree::tests::edge;
 
     fn conflict(a: usize, b: usize) -> Conflict {
         Conflict {
@@ -441,17 +402,5 @@ mod tests {
         // Back at the truth, the cache answers for the pairs that did not move.
         world[3] = Some(sim.world_from_sensor[3]);
         assert_eq!(verifier.conflicts(&world), Vec::new());
-    }
-
-    #[test]
-    fn hung_tree_paths_and_subtrees() {
-        let (edges, tree, _) = graph();
-        let hung = Hung::new(6, &edges, &tree, 0);
-        let mut path = Vec::new();
-        hung.for_each_on_path(5, 2, |child| path.push(child));
-        path.sort_unstable();
-        assert_eq!(path, vec![2, 3, 4, 5]);
-        assert!(hung.below(5, 3) && hung.below(3, 3) && !hung.below(2, 3));
-        assert!((0..6).all(|v| hung.below(v, 0)));
     }
 }

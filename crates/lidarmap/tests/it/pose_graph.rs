@@ -449,6 +449,13 @@ fn each_component_votes_on_its_own() {
         .filter(|&k| matches!(report.edge_use[k], EdgeUse::Dropped { .. }))
         .collect();
     assert_eq!(dropped, wrong, "{:?}", report.edge_use);
+    // Dropped by each component's own vote, not left to the cycle rounds.
+    for &k in &wrong {
+        let EdgeUse::Dropped { reason } = &report.edge_use[k] else {
+            unreachable!()
+        };
+        assert!(reason.starts_with("outvoted at its"), "{k}: {reason}");
+    }
     assert_eq!(report.tree.len(), 10);
     assert_eq!(report.components, [vec![0; 6], vec![1; 6]].concat());
 }
