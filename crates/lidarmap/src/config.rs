@@ -121,7 +121,7 @@ pub const COMMENTS: &[(&str, &str)] = &[
     ("decision.distinct_deg", "… or turned more than this [deg]."),
         (
         "decision.ambiguity_ratio",
-        "A well-determined alternative with at least this share of the best one's evidence (surface agreeing minus 10x surface in the other's free space) makes the result ambiguous [-].",
+        "A distinct alternative (determined or not) with at least this share of the best one's evidence (surface agreeing minus 10x surface in the other's free space) makes the result ambiguous [-].",
     ),
     (
         "decision.min_hidden_support",
