@@ -116,6 +116,8 @@ pub const COMMENTS: &[(&str, &str)] = &[
     ("refine.converged_deg", "… and turns less than this [deg]."),
     ("decision", "Confidence: shortlist, refinement and the judgement against the best distinct alternative."),
     ("decision.scored", "Hypotheses tested for consistency, strongest votes first [-]."),
+    ("decision.same_m", "A hypothesis within this of a stronger one already tested is not tested again [m] …"),
+    ("decision.same_deg", "… and turned at most this from it [deg]."),
     ("decision.refined", "Distinct consistent hypotheses refined [-]."),
     ("decision.distinct_m", "Two poses farther apart than this are distinct [m] …"),
     ("decision.distinct_deg", "… or turned more than this [deg]."),
