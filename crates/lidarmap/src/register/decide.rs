@@ -44,8 +44,11 @@ pub struct DecisionParams {
     pub same_m: f64,
     /// … and turned at most this from it [deg].
     pub same_deg: f64,
-    /// Distinct consistent hypotheses refined [-].
+    /// Distinct consistent hypotheses refined, at most [-] …
     pub refined: usize,
+    /// … each with at least this share of the strongest one's coarse evidence (surface agreeing
+    /// minus 3× surface contradicting, at the coarse tolerances) [-].
+    pub min_coarse_share: f64,
     /// Two poses farther apart than this are distinct [m] …
     pub distinct_m: f64,
     /// … or turned more than this [deg].
@@ -79,6 +82,7 @@ impl Default for DecisionParams {
             same_m: 0.2,
             same_deg: 1.0,
             refined: 16,
+            min_coarse_share: 0.3,
             distinct_m: 0.5,
             distinct_deg: 5.0,
             ambiguity_ratio: 0.7,
@@ -100,6 +104,7 @@ impl DecisionParams {
         check_closed("decision.same_m", self.same_m, 0.0, 100.0)?;
         check_closed("decision.same_deg", self.same_deg, 0.0, 180.0)?;
         check_range("decision.refined", self.refined as f64, 0.5, 1e4)?;
+        check_closed("decision.min_coarse_share", self.min_coarse_share, 0.0, 1.0)?;
         check_range("decision.distinct_m", self.distinct_m, 0.0, 100.0)?;
         check_range("decision.distinct_deg", self.distinct_deg, 0.0, 180.0)?;
         check_closed("decision.ambiguity_ratio", self.ambiguity_ratio, 0.0, 1.0)?;
@@ -278,17 +283,7 @@ pub(crate) fn shortlist(
             })
         })
         .collect();
-    scored.sort_by(|x, y| y.coarse_rank.total_cmp(&x.coarse_rank));
-    let mut kept: Vec<Candidate> = Vec::new();
-    for c in scored {
-        if kept.len() >= d.refined {
-            break;
-        }
-        if kept.iter().all(|k| d.distinct(&k.a_from_b, &c.a_from_b)) {
-            kept.push(c);
-        }
-    }
-    kept
+    keep_distinct(scored, d)
 }
 
 /// The hypotheses to test, of the `scored` strongest (they come strongest votes first): one
@@ -307,6 +302,26 @@ fn to_test<'h>(hypotheses: &'h [Hypothesis], d: &DecisionParams) -> Vec<&'h Hypo
         }
     }
     tested
+}
+
+/// The strongest distinct candidates by coarse rank, at most `refined`, each with at least
+/// `min_coarse_share` of the strongest one's rank.
+fn keep_distinct(mut scored: Vec<Candidate>, d: &DecisionParams) -> Vec<Candidate> {
+    scored.sort_by(|x, y| y.coarse_rank.total_cmp(&x.coarse_rank));
+    // Refining a candidate with a small share of the strongest one's coarse evidence is time
+    // lost: it does not become the answer or a rival (the accuracy reports' tables are the same
+    // with a cut at 35 % as without; at 50 % they change).
+    let least = d.min_coarse_share * scored.first().map_or(0.0, |c| c.coarse_rank.max(0.0));
+    let mut kept: Vec<Candidate> = Vec::new();
+    for c in scored {
+        if kept.len() >= d.refined || c.coarse_rank < least {
+            break;
+        }
+        if kept.iter().all(|k| d.distinct(&k.a_from_b, &c.a_from_b)) {
+            kept.push(c);
+        }
+    }
+    kept
 }
 
 /// How much a metre of contradicted surface counts against a metre of agreeing surface, for an
@@ -620,5 +635,28 @@ mod tests {
         let few = DecisionParams { scored: 3, ..d };
         let tested: Vec<f64> = to_test(&hypotheses, &few).iter().map(|h| h.votes).collect();
         assert_eq!(tested, [9.0, 7.0]);
+    }
+
+    #[test]
+    fn the_shortlist_keeps_the_strongest_distinct_candidates_down_to_a_share_of_the_best() {
+        let d = DecisionParams::default();
+        let c = |x: f64, coarse_rank: f64| Candidate {
+            a_from_b: Pose2::new(x, 0.0, 0.0),
+            coarse_rank,
+        };
+        let scored = vec![
+            c(0.0, 5.0), // 0.2 m from a stronger one: not distinct
+            c(3.0, 2.9), // under 30 % of the strongest: not refined
+            c(0.2, 9.0),
+            c(5.0, 10.0),
+            c(1.0, 3.1),
+        ];
+        let kept: Vec<f64> = keep_distinct(scored.clone(), &d)
+            .iter()
+            .map(|c| c.coarse_rank)
+            .collect();
+        assert_eq!(kept, [10.0, 9.0, 3.1]);
+        let two = DecisionParams { refined: 2, ..d };
+        assert_eq!(keep_distinct(scored, &two).len(), 2);
     }
 }
