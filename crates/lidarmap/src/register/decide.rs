@@ -265,8 +265,7 @@ pub(crate) fn shortlist(
         max_points: params.consistency.coarse_points,
     };
     let tested = to_test(hypotheses, d);
-    // The stable sort keeps the vote order among equals.
-    let mut scored: Vec<Candidate> = tested
+    let scored: Vec<Candidate> = tested
         .par_iter()
         .filter_map(|h| {
             let check = check_consistency_within(
@@ -293,9 +292,14 @@ pub(crate) fn shortlist(
 fn to_test<'h>(hypotheses: &'h [Hypothesis], d: &DecisionParams) -> Vec<&'h Hypothesis> {
     let mut tested: Vec<&Hypothesis> = Vec::with_capacity(d.scored);
     for h in hypotheses.iter().take(d.scored) {
+        let (p, same_rad) = (h.a_from_b, d.same_deg.to_radians());
         let repeats = tested.iter().any(|t| {
-            let (dt, dr) = t.a_from_b.distance_to(&h.a_from_b);
-            dt <= d.same_m && dr <= d.same_deg.to_radians()
+            let q = t.a_from_b;
+            // The cheap bound first: most are far apart along x or y.
+            (q.x - p.x).abs() <= d.same_m && (q.y - p.y).abs() <= d.same_m && {
+                let (dt, dr) = q.distance_to(&p);
+                dt <= d.same_m && dr <= same_rad
+            }
         });
         if !repeats {
             tested.push(h);
@@ -307,6 +311,7 @@ fn to_test<'h>(hypotheses: &'h [Hypothesis], d: &DecisionParams) -> Vec<&'h Hypo
 /// The strongest distinct candidates by coarse rank, at most `refined`, each with at least
 /// `min_coarse_share` of the strongest one's rank.
 fn keep_distinct(mut scored: Vec<Candidate>, d: &DecisionParams) -> Vec<Candidate> {
+    // The stable sort keeps the vote order among equals.
     scored.sort_by(|x, y| y.coarse_rank.total_cmp(&x.coarse_rank));
     // Refining a candidate with a small share of the strongest one's coarse evidence is time
     // lost: it does not become the answer or a rival (the accuracy reports' tables are the same
