@@ -116,8 +116,6 @@ pub const COMMENTS: &[(&str, &str)] = &[
     ("refine.converged_deg", "… and turns less than this [deg]."),
     ("decision", "Confidence: shortlist, refinement and the judgement against the best distinct alternative."),
     ("decision.scored", "Hypotheses tested for consistency, strongest votes first [-]."),
-    ("decision.same_m", "A hypothesis within this of a stronger one already tested is not tested again [m] …"),
-    ("decision.same_deg", "… and turned at most this from it [deg]."),
     ("decision.refined", "Distinct consistent hypotheses refined, at most [-] …"),
     ("decision.min_coarse_share", "… each with at least this share of the strongest one's coarse evidence (surface agreeing minus 3x surface contradicting, at the coarse tolerances) [-]."),
     ("decision.distinct_m", "Two poses farther apart than this are distinct [m] …"),

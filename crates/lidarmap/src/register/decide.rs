@@ -40,10 +40,6 @@ use serde::{Deserialize, Serialize};
 pub struct DecisionParams {
     /// Hypotheses tested for consistency, strongest votes first [-].
     pub scored: usize,
-    /// A hypothesis within this of a stronger one already tested is not tested again [m] …
-    pub same_m: f64,
-    /// … and turned at most this from it [deg].
-    pub same_deg: f64,
     /// Distinct consistent hypotheses refined, at most [-] …
     pub refined: usize,
     /// … each with at least this share of the strongest one's coarse evidence (surface agreeing
@@ -79,8 +75,6 @@ impl Default for DecisionParams {
     fn default() -> Self {
         Self {
             scored: 400,
-            same_m: 0.2,
-            same_deg: 1.0,
             refined: 16,
             min_coarse_share: 0.3,
             distinct_m: 0.5,
@@ -101,8 +95,6 @@ impl DecisionParams {
     /// Checks every value's range.
     pub fn validate(&self) -> Result<(), crate::ParamError> {
         check_range("decision.scored", self.scored as f64, 0.5, 1e7)?;
-        check_closed("decision.same_m", self.same_m, 0.0, 100.0)?;
-        check_closed("decision.same_deg", self.same_deg, 0.0, 180.0)?;
         check_range("decision.refined", self.refined as f64, 0.5, 1e4)?;
         check_closed("decision.min_coarse_share", self.min_coarse_share, 0.0, 1.0)?;
         check_range("decision.distinct_m", self.distinct_m, 0.0, 100.0)?;
@@ -264,9 +256,11 @@ pub(crate) fn shortlist(
         free_margin_m: params.consistency.coarse_free_margin_m,
         max_points: params.consistency.coarse_points,
     };
-    let tested = to_test(hypotheses, d);
-    let scored: Vec<Candidate> = tested
+    // Hypotheses come strongest votes first; `keep_distinct`'s stable sort keeps that order
+    // among equals.
+    let scored: Vec<Candidate> = hypotheses
         .par_iter()
+        .take(d.scored)
         .filter_map(|h| {
             let check = check_consistency_within(
                 a,
@@ -285,33 +279,9 @@ pub(crate) fn shortlist(
     keep_distinct(scored, d)
 }
 
-/// The hypotheses to test, of the `scored` strongest (they come strongest votes first): one
-/// within `same_m` and `same_deg` of a stronger one is left out, as it would be tested for the
-/// same answer (the coarse test's tolerance is wider, and the refinement starts from either).
-/// Of the 400 strongest in the criterion benchmark's pair, 135 are such repeats.
-fn to_test<'h>(hypotheses: &'h [Hypothesis], d: &DecisionParams) -> Vec<&'h Hypothesis> {
-    let mut tested: Vec<&Hypothesis> = Vec::with_capacity(d.scored);
-    for h in hypotheses.iter().take(d.scored) {
-        let (p, same_rad) = (h.a_from_b, d.same_deg.to_radians());
-        let repeats = tested.iter().any(|t| {
-            let q = t.a_from_b;
-            // The cheap bound first: most are far apart along x or y.
-            (q.x - p.x).abs() <= d.same_m && (q.y - p.y).abs() <= d.same_m && {
-                let (dt, dr) = q.distance_to(&p);
-                dt <= d.same_m && dr <= same_rad
-            }
-        });
-        if !repeats {
-            tested.push(h);
-        }
-    }
-    tested
-}
-
 /// The strongest distinct candidates by coarse rank, at most `refined`, each with at least
 /// `min_coarse_share` of the strongest one's rank.
 fn keep_distinct(mut scored: Vec<Candidate>, d: &DecisionParams) -> Vec<Candidate> {
-    // The stable sort keeps the vote order among equals.
     scored.sort_by(|x, y| y.coarse_rank.total_cmp(&x.coarse_rank));
     // Refining a candidate with a small share of the strongest one's coarse evidence is time
     // lost: it does not become the answer or a rival (the accuracy reports' tables are the same
@@ -617,29 +587,6 @@ mod tests {
         assert!(!refined(10.0, 0.3, 0.01).rivals(&best, &d));
         // 0.1 m contradicting: ratio 1.0 %, within the slack of 1.5 %; evidence 9 m.
         assert!(refined(10.0, 0.1, 0.01).rivals(&best, &d));
-    }
-
-    #[test]
-    fn a_hypothesis_repeating_a_stronger_one_is_not_tested_again() {
-        let d = DecisionParams::default();
-        let h = |x: f64, y: f64, deg: f64, votes: f64| Hypothesis {
-            a_from_b: Pose2::new(x, y, deg.to_radians()),
-            votes,
-        };
-        let hypotheses = [
-            h(1.0, 2.0, 10.0, 9.0),
-            h(1.1, 2.1, 10.5, 8.0),  // 0.14 m, 0.5° from the first: a repeat
-            h(-4.0, 0.0, 90.0, 7.0), // far from both
-            h(1.3, 2.0, 10.0, 6.0),  // 0.3 m from the first: tested
-            h(-4.0, 0.0, 90.8, 5.0), // 0.8° from the third: a repeat
-            h(1.0, 2.0, 12.0, 4.0),  // 2° from the first: tested
-        ];
-        let tested: Vec<f64> = to_test(&hypotheses, &d).iter().map(|h| h.votes).collect();
-        assert_eq!(tested, [9.0, 7.0, 6.0, 4.0]);
-        // At most `scored` hypotheses, counted before the repeats go.
-        let few = DecisionParams { scored: 3, ..d };
-        let tested: Vec<f64> = to_test(&hypotheses, &few).iter().map(|h| h.votes).collect();
-        assert_eq!(tested, [9.0, 7.0]);
     }
 
     #[test]
