@@ -283,9 +283,9 @@ pub(crate) fn shortlist(
 /// `min_coarse_share` of the strongest one's rank.
 fn keep_distinct(mut scored: Vec<Candidate>, d: &DecisionParams) -> Vec<Candidate> {
     scored.sort_by(|x, y| y.coarse_rank.total_cmp(&x.coarse_rank));
-    // Refining a candidate with a small share of the strongest one's coarse evidence is time
-    // lost: it does not become the answer or a rival (the accuracy reports' tables are the same
-    // with a cut at 35 % as without; at 50 % they change).
+    // Refining a candidate with a small share of the strongest one's coarse evidence is mostly
+    // time lost: in the accuracy reports no such candidate changed a verdict (their tables are
+    // the same with a cut at 35 % as without; at 50 % they change).
     let least = d.min_coarse_share * scored.first().map_or(0.0, |c| c.coarse_rank.max(0.0));
     let mut kept: Vec<Candidate> = Vec::new();
     for c in scored {
@@ -502,8 +502,8 @@ impl Refined {
     /// than `best` does (up to `violation_slack`) and has at least `ambiguity_ratio` of its
     /// evidence. Whether its own pose is determined does not matter: an alternative along a bare
     /// corridor that explains the scans about as well is doubt all the same. (Counting only
-    /// determined rivals let 5 false matches through on the CARMEN benchmark's 323 pairs: 4 of
-    /// them at zero overlap.)
+    /// determined rivals let 5 more false matches through on the CARMEN benchmark's 323 pairs,
+    /// 3 of them at zero overlap.)
     fn rivals(&self, best: &Refined, d: &DecisionParams) -> bool {
         self.check.violation_ratio() <= best.check.violation_ratio() + d.violation_slack
             && evidence_m(&self.check, CONTRADICTION_WEIGHT)
