@@ -72,6 +72,10 @@ pub struct AccuracyArgs {
     /// Scans recorded per sensor, each with its own people, fused by the per-beam median.
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub fuse: usize,
+    /// Tilted sensors: each at a height of 0.5–2.5 m, pitched 5–20° nose down, known to the
+    /// registration (floor hits removed).
+    #[arg(long)]
+    pub tilted: bool,
 }
 
 /// Arguments of `bench carmen`.
@@ -132,6 +136,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     pairs_per_band: a.per_band,
                     people: a.people,
                     fused_scans: a.fuse,
+                    tilted: a.tilted,
                     seed: a.common.seed,
                 },
             );
@@ -140,8 +145,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             } else {
                 String::new()
             };
+            let tilted = if a.tilted { "tilted, " } else { "" };
             let title = format!(
-                "Simulated UTM-30LX-EW pairs ({} people per scan{fused}; real maps: {})",
+                "Simulated UTM-30LX-EW pairs ({tilted}{} people per scan{fused}; real maps: {})",
                 a.people,
                 data.as_deref()
                     .map_or("absent".to_string(), |d| d.display().to_string())

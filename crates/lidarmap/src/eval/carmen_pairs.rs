@@ -171,6 +171,7 @@ fn log_pairs(name: &str, scans: &[CarmenScan], per_band: usize, seed: u64) -> Ve
                 source: name.to_string(),
                 a: scans[i].scan.clone(),
                 b: scans[j].scan.clone(),
+                mounts: (Mount::LEVEL, Mount::LEVEL),
                 a_from_b: scans[i].world_from_laser.inverse() * scans[j].world_from_laser,
                 overlap: overlaps[c],
             }

@@ -41,6 +41,8 @@ pub struct EvalPair {
     pub a: Scan,
     /// Scan of sensor B (the source).
     pub b: Scan,
+    /// How A and B are mounted (level for real logs).
+    pub mounts: (Mount, Mount),
     /// B's true pose in A's frame.
     pub a_from_b: Pose2,
     /// The true overlap: the mean over both scans of the share of returns the other sensor also
@@ -87,8 +89,8 @@ pub fn baseline_icp_params() -> RefineParams {
 /// Registers one pair and runs the baseline.
 pub fn evaluate(pair: &EvalPair, params: &RegisterParams) -> Outcome {
     let started = std::time::Instant::now();
-    let pa = prepare(&pair.a, &Mount::LEVEL, params);
-    let pb = prepare(&pair.b, &Mount::LEVEL, params);
+    let pa = prepare(&pair.a, &pair.mounts.0, params);
+    let pb = prepare(&pair.b, &pair.mounts.1, params);
     let result = register(&pa, &pb, params);
     let time_ms = started.elapsed().as_secs_f64() * 1e3;
     let (status, error, score, implied_overlap, doubt) = match result {

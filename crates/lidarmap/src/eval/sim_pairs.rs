@@ -7,10 +7,12 @@
 
 use crate::eval::{Band, EvalPair};
 use crate::geometry::Pose2;
-use crate::scan::{fuse_median, Scan};
+use crate::map::{simulate_mounted_scan, tilted_mount};
+use crate::register::ProjectionParams;
+use crate::scan::{fuse_median, Mount, Scan, View};
 use crate::sim::{
-    place_wall_sensor, scan_overlap, simulate_scan, MapMetadata, OccupancyGrid, People,
-    PlacementParams, SensorModel, World, WorldKind,
+    mounted_scan_overlap, place_wall_sensor, scan_overlap, simulate_scan, MapMetadata,
+    OccupancyGrid, People, PlacementParams, SensorModel, World, WorldKind,
 };
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -30,6 +32,9 @@ pub struct SimPairParams {
     /// Scans recorded per sensor and fused into one by the per-beam median ([`fuse_median`]),
     /// each with its own crowd; 1: a single scan [-].
     pub fused_scans: usize,
+    /// Tilted sensors at known heights and pitches ([`tilted_mount`]), floor hits removed;
+    /// otherwise level [-].
+    pub tilted: bool,
     /// Seed of every random choice.
     pub seed: u64,
 }
@@ -41,6 +46,7 @@ impl Default for SimPairParams {
             pairs_per_band: 6,
             people: 0,
             fused_scans: 1,
+            tilted: false,
             seed: 1,
         }
     }
@@ -136,17 +142,32 @@ fn world_pairs(
         (0..params.placements_per_world)
             .filter_map(|_| place_wall_sensor(world, &mut rng, &placement)),
     );
+    let mounts: Vec<Mount> = poses
+        .iter()
+        .map(|_| {
+            if params.tilted {
+                tilted_mount(&mut rng)
+            } else {
+                Mount::LEVEL
+            }
+        })
+        .collect();
     let people = People::new(params.people, PERSON_RADIUS_M);
     let scans: Vec<_> = poses
         .iter()
-        .map(|p| {
+        .zip(&mounts)
+        .map(|(p, mount)| {
             let mut record = || {
                 let crowd = if params.people > 0 {
                     people.sample(world, &mut rng)
                 } else {
                     Vec::new()
                 };
-                simulate_scan(world, p, &model, &crowd, &mut rng)
+                if params.tilted {
+                    simulate_mounted_scan(world, p, mount, &model, &crowd, &mut rng)
+                } else {
+                    simulate_scan(world, p, &model, &crowd, &mut rng)
+                }
             };
             if params.fused_scans <= 1 {
                 return record();
@@ -160,12 +181,32 @@ fn world_pairs(
     let candidates: Vec<(usize, usize)> = (0..poses.len())
         .flat_map(|i| ((i + 1)..poses.len()).map(move |j| (i, j)))
         .collect();
+    let floor_margin_m = ProjectionParams::default().floor_margin_m;
+    let views: Vec<View> = scans
+        .iter()
+        .zip(&mounts)
+        .map(|(scan, mount)| View::new(scan, mount, floor_margin_m))
+        .collect();
     let overlaps: Vec<f64> = candidates
         .par_iter()
         .map(|&(i, j)| {
-            let ab = scan_overlap(world, &poses[i], &scans[i], &poses[j], &model);
-            let ba = scan_overlap(world, &poses[j], &scans[j], &poses[i], &model);
-            0.5 * (ab + ba)
+            let one_way = |a: usize, b: usize| {
+                if params.tilted {
+                    let (pa, pb) = (&poses[a], &poses[b]);
+                    mounted_scan_overlap(
+                        world,
+                        pa,
+                        &views[a],
+                        pb,
+                        &mounts[b],
+                        &model,
+                        floor_margin_m,
+                    )
+                } else {
+                    scan_overlap(world, &poses[a], &scans[a], &poses[b], &model)
+                }
+            };
+            0.5 * (one_way(i, j) + one_way(j, i))
         })
         .collect();
     let mut chosen = Vec::new();
@@ -185,6 +226,7 @@ fn world_pairs(
                 source: name.to_string(),
                 a: scans[i].clone(),
                 b: scans[j].clone(),
+                mounts: (mounts[i], mounts[j]),
                 a_from_b: poses[i].inverse() * poses[j],
                 overlap: overlaps[c],
             }

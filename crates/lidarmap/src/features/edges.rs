@@ -128,6 +128,11 @@ fn is_world_end(view: &View, i: usize, step: i64, params: &EdgeParams) -> bool {
     }
     let here = view.beam_range_m[beam as usize];
     let there = view.beam_range_m[next as usize];
+    // A tilted beam that met the floor next door: the view ends here, not the surface, which may
+    // go on beyond where the beams reach the floor.
+    if there.is_nan() && view.free_range_m[next as usize].is_finite() {
+        return false;
+    }
     // A nearer return next door hides the rest of this surface; no return (open space, a
     // doorway) leaves a real end.
     !(there.is_finite() && there < here - params.shadow_margin_m)
@@ -191,6 +196,31 @@ mod tests {
         let ends: Vec<_> = e.iter().filter(|e| e.kind == EdgeKind::GroupEnd).collect();
         assert_eq!(ends.len(), 1, "{e:?}");
         assert!((ends[0].p.x - 1.0).abs() < 0.05);
+    }
+
+    #[test]
+    fn where_a_tilted_sensor_sees_the_floor_its_view_ends_not_the_wall() {
+        // Pitched 30° nose down at 1 m: beams 0–9 hit a wall at 1.5 m slant range, 0.25 m above
+        // the floor; beams 10–20 pass below where the wall goes on and meet the floor (slant
+        // 2 / cos θ). With the same beams returning nothing, the wall's end would be real.
+        let mount = crate::scan::Mount {
+            height_m: Some(1.0),
+            pitch_rad: 30f64.to_radians(),
+        };
+        let bearings: Vec<f64> = (0..=20).map(|i| (i as f64).to_radians()).collect();
+        let floor = |b: &f64| 2.0 / b.cos();
+        let wall = |i: usize| if i < 10 { Some(1.5) } else { None };
+        let tilted: Vec<f64> = (0..=20)
+            .map(|i| wall(i).unwrap_or_else(|| floor(&bearings[i])))
+            .collect();
+        let open: Vec<f64> = (0..=20).map(|i| wall(i).unwrap_or(f64::NAN)).collect();
+        let params = EdgeParams::default();
+        for (ranges, world_end) in [(tilted, false), (open, true)] {
+            let scan = Scan::new(bearings.clone(), ranges, 0.1, 30.0).unwrap();
+            let view = View::new(&scan, &mount, 0.05);
+            assert_eq!(view.points.len(), 10);
+            assert_eq!(is_world_end(&view, 9, 1, &params), world_end);
+        }
     }
 
     #[test]

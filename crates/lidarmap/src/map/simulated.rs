@@ -77,12 +77,7 @@ pub fn simulate_site(scenario: &Scenario, options: &SimulateOptions) -> Simulate
         .iter()
         .map(|_| {
             if options.tilted {
-                let (h0, h1) = TILTED_HEIGHT_M;
-                let (p0, p1) = TILTED_PITCH_DEG;
-                Mount {
-                    height_m: Some(rng.random_range(h0..=h1)),
-                    pitch_rad: rng.random_range(p0..=p1).to_radians(),
-                }
+                tilted_mount(&mut rng)
             } else {
                 Mount::LEVEL
             }
@@ -126,6 +121,17 @@ pub fn simulate_site(scenario: &Scenario, options: &SimulateOptions) -> Simulate
         },
         scans,
         world_from_sensor: scenario.sensors.iter().map(|(_, p)| *p).collect(),
+    }
+}
+
+/// A random tilted mounting: a height in [`TILTED_HEIGHT_M`] and a pitch (nose down) in
+/// [`TILTED_PITCH_DEG`], uniform.
+pub fn tilted_mount(rng: &mut impl Rng) -> Mount {
+    let (h0, h1) = TILTED_HEIGHT_M;
+    let (p0, p1) = TILTED_PITCH_DEG;
+    Mount {
+        height_m: Some(rng.random_range(h0..=h1)),
+        pitch_rad: rng.random_range(p0..=p1).to_radians(),
     }
 }
 

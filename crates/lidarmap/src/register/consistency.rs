@@ -129,12 +129,7 @@ pub struct Tally {
 impl Tally {
     /// Share of the points the other sensor could see that sit in its free space.
     pub fn violation_ratio(&self) -> f64 {
-        let visible = self.agree_m + self.violate_m;
-        if visible > 0.0 {
-            self.violate_m / visible
-        } else {
-            0.0
-        }
+        ratio(self.violate_m, self.agree_m + self.violate_m)
     }
 }
 
@@ -360,11 +355,11 @@ fn agrees(dst: &PreparedScan, k: usize, q: &Point, src_origin: &Point, tol: f64)
 
 /// True when `q` lies in `dst`'s free space with a clearance of at least the margin: every beam
 /// whose ray passes within the margin of `q` (a window of ±asin(margin / r) around its bearing)
-/// reached more than the margin beyond it, and the beams at its bearing did return. The disk
-/// test, not a single-ray one, is what makes it fair to points near a surface seen at grazing
-/// incidence (the wall a sensor is mounted on): they are within the margin of that surface, so
-/// some ray in the window hits it short of them. Windows that leave the field of view decide
-/// nothing. `k` is `dst`'s beam at `q`'s bearing.
+/// reached more than the margin beyond it (a floor hit as far as the floor), and the beams at its
+/// bearing did return. The disk test, not a single-ray one, is what makes it fair to points near
+/// a surface seen at grazing incidence (the wall a sensor is mounted on): they are within the
+/// margin of that surface, so some ray in the window hits it short of them. Windows that leave
+/// the field of view decide nothing. `k` is `dst`'s beam at `q`'s bearing.
 #[inline]
 fn in_free_space(
     dst: &PreparedScan,
@@ -378,9 +373,11 @@ fn in_free_space(
     if r <= margin {
         return false;
     }
-    let ranges = &dst.view.beam_range_m;
+    // A floor hit bounds free space as a wall hit does: the beam met nothing before the floor.
+    let ranges = &dst.view.free_range_m;
     let n = ranges.len();
-    // Evidence at the bearing itself: two of the three nearest beams returned.
+    // Evidence at the bearing itself: two of the three nearest beams returned (from a surface
+    // or the floor).
     let lo3 = k.saturating_sub(1);
     let hi3 = (k + 1).min(n - 1);
     if ranges[lo3..=hi3].iter().filter(|r| r.is_finite()).count() < 2 {
@@ -401,7 +398,7 @@ const MAX_WINDOW_BEAMS: usize = 256;
 mod tests {
     use super::*;
     use crate::register::{prepare, RegisterParams};
-    use crate::scan::Mount;
+    use crate::scan::{Mount, Scan};
     use crate::sim::{simulate_scan, SensorModel, WorldKind};
     use rand::SeedableRng;
 
@@ -419,6 +416,45 @@ mod tests {
             prepare(&b, &Mount::LEVEL, &params),
             wa.inverse() * *wb,
         )
+    }
+
+    #[test]
+    fn a_floor_hit_bounds_free_space_as_far_as_the_floor() {
+        // Pitched 30° nose down at 1 m, every beam of ±45° meets the floor: slant d = 2 / cos θ,
+        // 2·cos 30° = 1.73 m ahead horizontally.
+        let mount = Mount {
+            height_m: Some(1.0),
+            pitch_rad: 30f64.to_radians(),
+        };
+        let step = 0.25f64.to_radians();
+        let n = 361;
+        let first = -45f64.to_radians();
+        let ranges = (0..n)
+            .map(|i| 2.0 / (first + i as f64 * step).cos())
+            .collect();
+        let scan = Scan::uniform(first, step, ranges, 0.1, 30.0).unwrap();
+        let params = RegisterParams::default();
+        let a = prepare(&scan, &mount, &params);
+        assert_eq!(a.view.floor_hits, n);
+        assert!(a.view.points.is_empty());
+        let c = &params.consistency;
+        let k = a.polar_beam(0.0).unwrap();
+        // 1 m ahead: the beams around it crossed it to the floor, 0.73 m beyond.
+        assert!(in_free_space(
+            &a,
+            k,
+            &Point::new(1.0, 0.0),
+            c.free_margin_m,
+            c
+        ));
+        // 2.5 m ahead: beyond where the beams met the floor, nothing is known.
+        assert!(!in_free_space(
+            &a,
+            k,
+            &Point::new(2.5, 0.0),
+            c.free_margin_m,
+            c
+        ));
     }
 
     #[test]

@@ -54,7 +54,7 @@ impl PreparedScan {
             point_of_beam[beam as usize] = i as u32;
         }
         let polar = PolarIndex::new(&view);
-        let range_min = RangeMin::new(&view.beam_range_m);
+        let range_min = RangeMin::new(&view.free_range_m);
         let edges: Vec<Point> = features.edge_points.iter().map(|e| e.p).collect();
         let edge_grid = PointGrid::new(&edges, EDGE_GRID_CELL_M);
         PreparedScan {
@@ -75,8 +75,8 @@ impl PreparedScan {
         self.polar.beam(bearing)
     }
 
-    /// The shortest range of beams `lo..=hi` [m]; beams without a return count as infinitely
-    /// long (they bound nothing).
+    /// The shortest free range ([`View::free_range_m`]) of beams `lo..=hi` [m]; beams without a
+    /// return count as infinitely long (they bound nothing).
     #[inline]
     pub(crate) fn min_range(&self, lo: usize, hi: usize) -> f64 {
         self.range_min.query(lo, hi)

@@ -38,8 +38,13 @@ pub struct View {
     pub beam_of_point: Vec<u32>,
     /// Every beam's bearing projected to the horizontal plane [rad], increasing.
     pub beam_bearing_rad: Vec<f64>,
-    /// Every beam's horizontal range [m]; `NaN` for no return or a dropped floor hit.
+    /// Every beam's horizontal range to the surface it hit [m]; `NaN` for no return or a
+    /// dropped floor hit.
     pub beam_range_m: Vec<f64>,
+    /// How far each beam is known to have travelled through free space, horizontally [m]: its
+    /// range for a return, and for a floor hit the horizontal distance to where it met the floor
+    /// (no wall stood before it: walls are vertical); `NaN` for no return.
+    pub free_range_m: Vec<f64>,
     /// Longest horizontal range a beam can report [m].
     pub max_range_m: f64,
     /// Median spacing of adjacent bearings [rad].
@@ -58,14 +63,20 @@ impl View {
         let mut beam_of_point = Vec::with_capacity(n);
         let mut beam_bearing_rad = Vec::with_capacity(n);
         let mut beam_range_m = Vec::with_capacity(n);
+        let mut free_range_m = Vec::with_capacity(n);
         let mut floor_hits = 0;
         for (i, (&theta, &d)) in scan.bearings_rad().iter().zip(scan.ranges_m()).enumerate() {
             let (s, c) = theta.sin_cos();
             beam_bearing_rad.push(s.atan2(c * cos_phi));
             if !d.is_finite() {
                 beam_range_m.push(f64::NAN);
+                free_range_m.push(f64::NAN);
                 continue;
             }
+            // Equation (16); with φ = 0 it is equation (1).
+            let p = Point::new(d * c * cos_phi, d * s);
+            let range = p.coords.norm();
+            free_range_m.push(range);
             if let Some(h) = mount.height_m {
                 let z = h - d * c * sin_phi;
                 if z < floor_margin_m {
@@ -74,9 +85,7 @@ impl View {
                     continue;
                 }
             }
-            // Equation (16); with φ = 0 it is equation (1).
-            let p = Point::new(d * c * cos_phi, d * s);
-            beam_range_m.push(p.coords.norm());
+            beam_range_m.push(range);
             points.push(p);
             beam_of_point.push(i as u32);
         }
@@ -92,6 +101,7 @@ impl View {
             beam_of_point,
             beam_bearing_rad,
             beam_range_m,
+            free_range_m,
             max_range_m: scan.max_range_m(),
             bearing_step_rad,
             floor_hits,
@@ -128,6 +138,14 @@ mod tests {
     use std::f64::consts::FRAC_PI_2;
 
     #[test]
+    fn a_beam_without_return_bounds_no_free_space() {
+        let scan = Scan::new(vec![0.0, 0.1], vec![f64::NAN, 2.0], 0.1, 30.0).unwrap();
+        let v = View::level(&scan);
+        assert!(v.beam_range_m[0].is_nan() && v.free_range_m[0].is_nan());
+        assert_eq!(v.free_range_m[1], v.beam_range_m[1]);
+    }
+
+    #[test]
     fn level_points_follow_eq1() {
         let scan = Scan::new(vec![0.0, FRAC_PI_2], vec![2.0, 3.0], 0.1, 30.0).unwrap();
         let v = View::level(&scan);
@@ -148,6 +166,10 @@ mod tests {
         let v = View::new(&scan, &mount, 0.05);
         assert_eq!(v.floor_hits, 1);
         assert_eq!(v.points.len(), 1);
+        // The floor hit is no surface, but its beam crossed free space for 2·cos 30° = 1.73 m.
+        assert!(v.beam_range_m[0].is_nan());
+        assert!((v.free_range_m[0] - 2.0 * phi.cos()).abs() < 1e-12);
+        assert_eq!(v.free_range_m[1], 3.0);
         // The sideways beam is unaffected by pitch: (0, 3).
         assert!((v.points[0] - Point::new(0.0, 3.0)).norm() < 1e-12);
         // A shorter forward hit (a wall at 1.5 m slant range) projects to 1.5·cos 30°.

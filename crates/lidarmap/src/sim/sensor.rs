@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::geometry::{unit, Point, Pose2, Vector};
 use crate::params::{check_closed, check_range};
-use crate::scan::Scan;
+use crate::scan::{Mount, Scan, View};
 use crate::ParamError;
 
 use super::world::{Circle, World};
@@ -218,28 +218,115 @@ pub fn scan_overlap(
     world_from_b: &Pose2,
     model_b: &SensorModel,
 ) -> f64 {
-    let b = Point::new(world_from_b.x, world_from_b.y);
-    let b_from_world = world_from_b.inverse();
+    let a_points = scan_a
+        .bearings_rad()
+        .iter()
+        .zip(scan_a.ranges_m())
+        .filter(|(_, range)| range.is_finite())
+        .map(|(bearing, range)| Point::from(unit(*bearing) * *range));
+    let b = Sight::new(world_from_b, &Mount::LEVEL, model_b, 0.0);
+    overlap_of(world, world_from_a, a_points, &b)
+}
+
+/// [`scan_overlap`] for mounted sensors: the fraction of A's view (its wall points in the
+/// horizontal plane, floor hits dropped, as [`View`] gives them) that B, mounted as `mount_b`,
+/// also keeps: within its projected field of view and range, unobstructed, on the same face, and
+/// met by B's tilted beam above `floor_margin_m` (a pitched sensor's beams reach the floor, and
+/// what lies beyond is out of its sight).
+pub fn mounted_scan_overlap(
+    world: &World,
+    world_from_a: &Pose2,
+    view_a: &View,
+    world_from_b: &Pose2,
+    mount_b: &Mount,
+    model_b: &SensorModel,
+    floor_margin_m: f64,
+) -> f64 {
+    let b = Sight::new(world_from_b, mount_b, model_b, floor_margin_m);
+    overlap_of(world, world_from_a, view_a.points.iter().copied(), &b)
+}
+
+/// What sensor B can see, for the overlap.
+struct Sight<'a> {
+    world_from_b: &'a Pose2,
+    b_from_world: Pose2,
+    mount: &'a Mount,
+    model: &'a SensorModel,
+    floor_margin_m: f64,
+    /// Largest |bearing| of B's beams projected to the horizontal plane [rad].
+    half_fov: f64,
+}
+
+impl<'a> Sight<'a> {
+    fn new(
+        world_from_b: &'a Pose2,
+        mount: &'a Mount,
+        model: &'a SensorModel,
+        floor_margin_m: f64,
+    ) -> Sight<'a> {
+        let half = model.fov_rad / 2.0;
+        let half_fov = if mount.pitch_rad == 0.0 {
+            half
+        } else {
+            half.sin().atan2(half.cos() * mount.pitch_rad.cos())
+        };
+        Sight {
+            world_from_b,
+            b_from_world: world_from_b.inverse(),
+            mount,
+            model,
+            floor_margin_m,
+            half_fov,
+        }
+    }
+
+    /// True when B's beam toward `p_b` (B's horizontal frame, `d` from B) could return it: in
+    /// the field of view, in range, and above the floor margin where the beam gets there.
+    fn in_reach(&self, p_b: &Point, d: f64) -> bool {
+        let beta = p_b.y.atan2(p_b.x);
+        if beta.abs() > self.half_fov {
+            return false;
+        }
+        if self.mount.pitch_rad == 0.0 && self.mount.height_m.is_none() {
+            return d >= self.model.min_range_m && d <= self.model.max_range_m;
+        }
+        // The beam θ whose horizontal bearing is β: tan β = tan θ / cos φ.
+        let (sin_phi, cos_phi) = self.mount.pitch_rad.sin_cos();
+        let theta = (beta.sin() * cos_phi).atan2(beta.cos());
+        let (s, c) = theta.sin_cos();
+        let horizontal = (c * c * cos_phi * cos_phi + s * s).sqrt();
+        let slant = d / horizontal;
+        if slant < self.model.min_range_m || slant > self.model.max_range_m {
+            return false;
+        }
+        match self.mount.height_m {
+            Some(h) => h - slant * c * sin_phi >= self.floor_margin_m,
+            None => true,
+        }
+    }
+}
+
+/// The share of `a_points` (A's horizontal frame) that B sees.
+fn overlap_of(
+    world: &World,
+    world_from_a: &Pose2,
+    a_points: impl Iterator<Item = Point>,
+    b: &Sight,
+) -> f64 {
+    let origin_b = Point::new(b.world_from_b.x, b.world_from_b.y);
     let (mut valid, mut seen) = (0usize, 0usize);
-    for (bearing, range) in scan_a.bearings_rad().iter().zip(scan_a.ranges_m()) {
-        if !range.is_finite() {
-            continue;
-        }
+    for p_a in a_points {
         valid += 1;
-        let p_world = world_from_a.transform_point(&Point::from(unit(*bearing) * *range));
-        let p_b = b_from_world.transform_point(&p_world);
+        let p_world = world_from_a.transform_point(&p_a);
+        let p_b = b.b_from_world.transform_point(&p_world);
         let d = p_b.coords.norm();
-        let bearing_b = p_b.y.atan2(p_b.x);
-        if bearing_b.abs() > model_b.fov_rad / 2.0
-            || d < model_b.min_range_m
-            || d > model_b.max_range_m
-        {
+        if !b.in_reach(&p_b, d) {
             continue;
         }
-        let direction = (p_world - b) / d;
-        let hit = world.cast(&b, &direction, model_b.max_range_m);
+        let direction = (p_world - origin_b) / d;
+        let hit = world.cast(&origin_b, &direction, b.model.max_range_m);
         if hit.is_some_and(|t| t >= d - OVERLAP_TOLERANCE_M)
-            && same_side(world, &world_from_a.translation(), &p_world, &b)
+            && same_side(world, &world_from_a.translation(), &p_world, &origin_b)
         {
             seen += 1;
         }

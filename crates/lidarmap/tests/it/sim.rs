@@ -687,3 +687,39 @@ fn real_map_yaml_without_metric_fix_is_twice_as_large() {
     let err = World::from_map_server(data.join("map-utexas-gdc/gdc_floor2.yaml")).unwrap_err();
     assert!(err.to_string().contains("2.pgm"), "{err}");
 }
+
+#[test]
+fn a_tilted_sensor_sees_less_of_another_view_the_steeper_it_looks_down() {
+    use lidarmap::scan::{Mount, View};
+    use lidarmap::sim::mounted_scan_overlap;
+    let world = box_world();
+    let model = SensorModel::utm30lx().noiseless();
+    let a = Pose2::new(0.15, 3.5, 0.0);
+    let b = Pose2::new(9.85, 3.2, std::f64::consts::PI);
+    let scan_a = simulate_scan(&world, &a, &model, &[], &mut rng());
+    let level = scan_overlap(&world, &a, &scan_a, &b, &model);
+    let view_a = View::level(&scan_a);
+    let same = mounted_scan_overlap(&world, &a, &view_a, &b, &Mount::LEVEL, &model, 0.08);
+    assert!(level > 0.5, "{level}");
+    assert_eq!(same, level);
+    let pitched = |pitch_deg: f64| {
+        let mount = Mount {
+            height_m: Some(1.0),
+            pitch_rad: pitch_deg.to_radians(),
+        };
+        mounted_scan_overlap(&world, &a, &view_a, &b, &mount, &model, 0.08)
+    };
+    // At 1 m and 5°, B's beams meet the floor 1 / tan 5° = 11.4 m ahead: beyond the 10 m box.
+    assert_eq!(pitched(5.0), level);
+    // At 10°, 20°, 30°: 5.7 m, 2.7 m, 1.7 m.
+    let mut last = level;
+    for pitch_deg in [10.0, 20.0, 30.0] {
+        let o = pitched(pitch_deg);
+        assert!(o < last, "pitch {pitch_deg}°: {o} ≥ {last}");
+        assert!(
+            o > 0.0,
+            "pitch {pitch_deg}°: B still sees the walls beside it"
+        );
+        last = o;
+    }
+}
