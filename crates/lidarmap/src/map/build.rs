@@ -27,13 +27,17 @@
 //!    space others saw as empty, the tree link between the most such conflicts is cut, with the
 //!    kept loops across the same split, and steps 4–7 run again without them (at most
 //!    `map.verify.max_rounds` times). A wrong pair that no loop can refute is caught here.
-//! 8. Placements with their covariance and note; a sensor the kept edges do not connect to the
+//! 8. A leaf its own pairs contradict is not placed (automatic tree only): a sensor held by one
+//!    kept pair, with no loop through it, while another matched pair of it was dropped for
+//!    placing it elsewhere.
+//! 9. Placements with their covariance and note; a sensor the kept edges do not connect to the
 //!    reference is not placed, and its note says why (no pair matched, every pair dropped, or
 //!    linked only to sensors that are themselves cut off). Each placed sensor's cloud: its
 //!    points in the world frame at their true height z = h − d·cos θ·sin φ.
 //!
 //! A sensor is never placed at a guess: an unverified placement (one pair only, no loop through
-//! it) is kept but warned about.
+//! it, nothing against it) is kept but warned about; one its other pairs contradict is not
+//! placed.
 //!
 //! Complexity: n preparations + n(n−1)/2 registrations (the cost), then per round of step 7:
 //! O(E·n) per cycle-check round, O((3n)³) per optimisation iteration, and the consistency tests
@@ -286,7 +290,7 @@ pub fn assemble(
     let mut verifier = Verifier::new(prepared, &params.register, &params.map.verify);
     let mut cut: Vec<(usize, String)> = Vec::new();
     let mut round = 0;
-    let (report, plan, optimized) = loop {
+    let (mut report, mut plan, mut optimized) = loop {
         // 4. Check every loop (the vote at each sensor, then the cycles); drop what breaks them.
         let report = check_cycles_excluding(n, &graph.edges, &cut, &params.map.cycles)?;
         // 5. The tree: the given pairs, or the maximum-confidence forest.
@@ -317,7 +321,22 @@ pub fn assemble(
         }
         cut.extend(cuts);
     };
-    // 8. Placements, pair uses, clouds and warnings.
+    // 8. No leaf placed against its own evidence (automatic tree only: a given tree is followed).
+    //    A leaf's lone edge bears on no other pose, so taking it out changes nothing else.
+    if site.pairs.is_empty() {
+        for (leaf, k, why) in contested_leaves(site, &graph, &report, &optimized) {
+            optimized.world_from_sensor[leaf] = None;
+            optimized.covariance[leaf] = None;
+            plan.keep.retain(|&j| j != k);
+            plan.tree.retain(|&j| j != k);
+            let other = &site.sensors[graph.other(k, leaf)].name;
+            plan.unreached[leaf] = Some(format!("its only kept pair ({other}) is {why}"));
+            report.edge_use[k] = EdgeUse::Dropped {
+                reason: format!("{} not placed: {why}", site.sensors[leaf].name),
+            };
+        }
+    }
+    // 9. Placements, pair uses, clouds and warnings.
     let mut warnings = Vec::new();
     let placements = placements(site, &graph, &report, &plan, &optimized, &mut warnings);
     let pairs = pair_reports(site, registrations, &graph, &report, &plan, &placements);
@@ -337,6 +356,48 @@ pub fn assemble(
             3 * (optimized.edges_used + 1).saturating_sub(placed),
         ),
     })
+}
+
+/// Step 8: the placed leaves whose own pairs contradict their place, as (leaf, its lone kept
+/// edge, why). A sensor held by one kept pair, with no loop to confirm it, while other matched
+/// pairs of it were dropped for giving it a different place, is placed on one word against
+/// others: nothing says that word is the right one. (On the simulated yujin-office site of 8
+/// sensors, one sensor's strongest pair put it 19.7 m off, its other pair disagreed, and no other
+/// sensor's scan contradicted that place.) Such a sensor is not placed.
+fn contested_leaves(
+    site: &Site,
+    graph: &Graph,
+    report: &CycleReport,
+    optimized: &Optimized,
+) -> Vec<(usize, usize, String)> {
+    let name = |i: usize| site.sensors[i].name.as_str();
+    let kept = |k: &usize| report.kept.contains(k);
+    let dropped = |k: &usize| matches!(report.edge_use[*k], EdgeUse::Dropped { .. });
+    (0..site.sensors.len())
+        .filter(|&i| i != site.reference && optimized.world_from_sensor[i].is_some())
+        .filter_map(|i| {
+            let links: Vec<usize> = graph.edges_at(i).filter(kept).collect();
+            let [lone] = links[..] else {
+                return None;
+            };
+            let against: Vec<&str> = graph
+                .edges_at(i)
+                .filter(dropped)
+                .map(|k| name(graph.other(k, i)))
+                .collect();
+            if against.is_empty() {
+                return None;
+            }
+            let plural = against.len() > 1;
+            let why = format!(
+                "confirmed by no loop, and its other matched pair{} ({}) place{} it elsewhere",
+                if plural { "s" } else { "" },
+                against.join(", "),
+                if plural { "" } else { "s" },
+            );
+            Some((i, lone, why))
+        })
+        .collect()
 }
 
 /// Step 7: the kept edges to cut, with why, so that no two placed sensors contradict each other;

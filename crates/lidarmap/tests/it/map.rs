@@ -368,6 +368,67 @@ fn a_sensor_placed_by_one_wrong_pair_is_cut_off_by_the_free_space_check() {
     assert!(north.is_some_and(|(dt, _)| dt > 2.0), "{north:?}");
 }
 
+#[test]
+fn a_leaf_whose_own_pairs_disagree_is_not_placed() {
+    // North keeps two matched pairs, both wrong and by different amounts (west – north 1 m and
+    // 10° off, north – east 2 m and −15° off); north – south did not match. The loop check keeps
+    // one of the two and drops the other; the free-space check is off, so only the rule that a
+    // leaf its own pairs contradict stays unplaced keeps north from a wrong place.
+    let (sim, prepared, registrations) = office();
+    let mut doctored = registrations.clone();
+    for r in doctored.iter_mut().filter(|r| r.b == 1 || r.a == 1) {
+        let off = match (r.a, r.b) {
+            (0, 1) => Pose2::new(1.0, 0.0, 10f64.to_radians()),
+            (1, 2) => Pose2::new(2.0, 0.5, -15f64.to_radians()),
+            _ => {
+                r.registration.status = Status::NoMatch;
+                r.registration.a_from_b = None;
+                continue;
+            }
+        };
+        r.registration.a_from_b = Some(r.registration.a_from_b.unwrap() * off);
+    }
+    let mut site = sim.site.clone();
+    site.params.map.verify.enabled = false;
+    let result = assemble(&site, &sim.scans, prepared, &doctored, &site.params).unwrap();
+    let north = &result.map.placements[1];
+    assert_eq!(north.world_from_sensor, None, "{}", explain(&result));
+    let note = north.note.as_deref().unwrap_or("");
+    assert!(
+        note.contains("is confirmed by no loop, and its other matched pair ("),
+        "{note}"
+    );
+    assert!(result
+        .pairs
+        .iter()
+        .any(|p| matches!(&p.use_, PairUse::Dropped(why) if why.starts_with("north not placed"))));
+    // The other three stand, at the truth.
+    let bad = misplaced(&result, sim);
+    assert_eq!(bad.len(), 1, "{bad:#?}");
+    assert!(bad[0].starts_with("north: not placed"), "{bad:#?}");
+    // With nothing against it (north – east did not match either) the one wrong pair does place
+    // north, warned as unverified: no evidence in the pairs says otherwise.
+    let alone = doctored
+        .iter()
+        .cloned()
+        .map(|mut r| {
+            if (r.a, r.b) == (1, 2) {
+                r.registration.status = Status::NoMatch;
+                r.registration.a_from_b = None;
+            }
+            r
+        })
+        .collect::<Vec<_>>();
+    let result = assemble(&site, &sim.scans, prepared, &alone, &site.params).unwrap();
+    let north = placement_errors(&result.map, result.reference, &sim.world_from_sensor)[1];
+    assert!(north.is_some_and(|(dt, _)| dt > 0.5), "{north:?}");
+    let note = result.map.placements[1].note.as_deref().unwrap_or("");
+    assert!(
+        note.starts_with("placed through one pair (west) only"),
+        "{note}"
+    );
+}
+
 /// Issue #3, seen on an earlier design of the simulated floor: two false matches at one sensor (2–4, 2–5, support
 /// 0.18) outvoted its one right match (2–7, 0.24) in the count of broken cycles.
 #[test]
