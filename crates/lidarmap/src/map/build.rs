@@ -392,7 +392,7 @@ fn contested_leaves(
             let why = format!(
                 "confirmed by no loop, and its other matched pair{} ({}) place{} it elsewhere",
                 if plural { "s" } else { "" },
-                against.join(", "),
+                name_list(&against),
                 if plural { "" } else { "s" },
             );
             Some((i, lone, why))
@@ -642,7 +642,7 @@ fn unplaced_reason(
         let others: Vec<String> = edges.iter().map(|&k| name(graph.other(k, i))).collect();
         return format!(
             "every matched pair with it ({}) was dropped by the loop check or cut by the free-space check",
-            others.join(", ")
+            name_list(&others)
         );
     }
     let group: Vec<String> = (0..site.sensors.len())
@@ -651,10 +651,27 @@ fn unplaced_reason(
         .collect();
     format!(
         "linked only to {}, which no reliable pair connects to the reference {}",
-        group.join(", "),
+        name_list(&group),
         name(site.reference)
     )
 }
+
+/// Names joined by commas; past [`LISTED_NAMES`], the count and the first few (a group of 30
+/// sensors cut off together would otherwise repeat 30 names in each of 30 warnings).
+fn name_list<S: AsRef<str>>(names: &[S]) -> String {
+    let shown: Vec<&str> = names.iter().map(AsRef::as_ref).collect();
+    if shown.len() <= LISTED_NAMES {
+        return shown.join(", ");
+    }
+    format!(
+        "{} sensors ({}, …)",
+        shown.len(),
+        shown[..LISTED_NAMES - 1].join(", ")
+    )
+}
+
+/// Most names a warning lists in full [-].
+const LISTED_NAMES: usize = 8;
 
 /// How every registered pair was used.
 fn pair_reports(
@@ -761,5 +778,22 @@ fn warn_about(
             "the optimisation stopped after {} iterations without converging (map.optimize.max_iterations = {})",
             optimized.iterations, params.map.optimize.max_iterations
         ));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn long_name_lists_give_the_count_and_the_first_few() {
+        assert_eq!(name_list(&["L1", "L2"]), "L1, L2");
+        let eight: Vec<String> = (1..=8).map(|i| format!("s{i}")).collect();
+        assert_eq!(name_list(&eight), "s1, s2, s3, s4, s5, s6, s7, s8");
+        let thirty: Vec<String> = (1..=30).map(|i| format!("s{i}")).collect();
+        assert_eq!(
+            name_list(&thirty),
+            "30 sensors (s1, s2, s3, s4, s5, s6, s7, …)"
+        );
     }
 }
