@@ -323,13 +323,23 @@ pub fn assemble(
     };
     // 8. No leaf placed against its own evidence (automatic tree only: a given tree is followed).
     //    A leaf's lone edge bears on no other pose, so taking it out changes nothing else.
+    //    The reference is the world frame and stays; the warning says what rests on its pair.
+    let mut reference_doubt = None;
     if site.pairs.is_empty() {
         for (leaf, k, why) in contested_leaves(site, &graph, &report, &optimized) {
+            let other = &site.sensors[graph.other(k, leaf)].name;
+            if leaf == root {
+                reference_doubt = Some(format!(
+                    "the reference {}'s only kept pair ({other}) is {why}: every other sensor's \
+                     place rests on that one pair; check it, or make another sensor the reference",
+                    site.sensors[root].name
+                ));
+                continue;
+            }
             optimized.world_from_sensor[leaf] = None;
             optimized.covariance[leaf] = None;
             plan.keep.retain(|&j| j != k);
             plan.tree.retain(|&j| j != k);
-            let other = &site.sensors[graph.other(k, leaf)].name;
             plan.unreached[leaf] = Some(format!("its only kept pair ({other}) is {why}"));
             report.edge_use[k] = EdgeUse::Dropped {
                 reason: format!("{} not placed: {why}", site.sensors[leaf].name),
@@ -337,7 +347,7 @@ pub fn assemble(
         }
     }
     // 9. Placements, pair uses, clouds and warnings.
-    let mut warnings = Vec::new();
+    let mut warnings: Vec<String> = reference_doubt.into_iter().collect();
     let placements = placements(site, &graph, &report, &plan, &optimized, &mut warnings);
     let pairs = pair_reports(site, registrations, &graph, &report, &plan, &placements);
     let clouds = clouds(site, scans, &placements, &params.register);
@@ -363,7 +373,8 @@ pub fn assemble(
 /// pairs of it were dropped for giving it a different place, is placed on one word against
 /// others: nothing says that word is the right one. (On the simulated yujin-office site of 8
 /// sensors, one sensor's strongest pair put it 19.7 m off, its other pair disagreed, and no other
-/// sensor's scan contradicted that place.) Such a sensor is not placed.
+/// sensor's scan contradicted that place.) Such a sensor is not placed; the reference, which is
+/// the world frame, is only warned about.
 fn contested_leaves(
     site: &Site,
     graph: &Graph,
@@ -374,7 +385,7 @@ fn contested_leaves(
     let kept = |k: &usize| report.kept.contains(k);
     let dropped = |k: &usize| matches!(report.edge_use[*k], EdgeUse::Dropped { .. });
     (0..site.sensors.len())
-        .filter(|&i| i != site.reference && optimized.world_from_sensor[i].is_some())
+        .filter(|&i| optimized.world_from_sensor[i].is_some())
         .filter_map(|i| {
             let links: Vec<usize> = graph.edges_at(i).filter(kept).collect();
             let [lone] = links[..] else {

@@ -429,6 +429,40 @@ fn a_leaf_whose_own_pairs_disagree_is_not_placed() {
     );
 }
 
+#[test]
+fn a_reference_held_by_one_contradicted_pair_is_warned_about() {
+    // The reference, west, keeps two matched pairs, both wrong by different amounts; west – south
+    // did not match. One of the two is kept, the other dropped: west stays the world frame, but
+    // everything else now rests on one pair that west's other pair contradicts.
+    let (sim, prepared, registrations) = office();
+    let mut doctored = registrations.clone();
+    for r in doctored.iter_mut().filter(|r| r.a == 0) {
+        let off = match r.b {
+            1 => Pose2::new(1.0, 0.0, 10f64.to_radians()),
+            2 => Pose2::new(2.0, 0.5, -15f64.to_radians()),
+            _ => {
+                r.registration.status = Status::NoMatch;
+                r.registration.a_from_b = None;
+                continue;
+            }
+        };
+        r.registration.a_from_b = Some(r.registration.a_from_b.unwrap() * off);
+    }
+    let mut site = sim.site.clone();
+    site.params.map.verify.enabled = false;
+    let result = assemble(&site, &sim.scans, prepared, &doctored, &site.params).unwrap();
+    assert!(result.map.placements[0].world_from_sensor.is_some());
+    let warning = result
+        .warnings
+        .iter()
+        .find(|w| w.starts_with("the reference west's only kept pair ("))
+        .unwrap_or_else(|| panic!("{:#?}", result.warnings));
+    assert!(
+        warning.contains("every other sensor's place rests on that one pair"),
+        "{warning}"
+    );
+}
+
 /// Issue #3, seen on an earlier design of the simulated floor: two false matches at one sensor (2–4, 2–5, support
 /// 0.18) outvoted its one right match (2–7, 0.24) in the count of broken cycles.
 #[test]
