@@ -113,6 +113,10 @@ pub struct MapArgs {
     /// Least overlap of a new sensor with one already placed, in [0, 1].
     #[arg(long, default_value_t = MapSiteParams::default().min_overlap)]
     pub min_overlap: f64,
+    /// Tilted sensors at the same places: each at a height of 0.5–2.5 m, pitched 5–20° nose
+    /// down, known to the registration (floor hits removed).
+    #[arg(long)]
+    pub tilted: bool,
 }
 
 /// The bundled world whose pairs are ambiguous by design.
@@ -185,6 +189,7 @@ fn map_report(args: MapArgs) -> anyhow::Result<()> {
         min_overlap: args.min_overlap,
         seed: args.seed,
         worlds: args.worlds,
+        tilted: args.tilted,
         ..MapSiteParams::default()
     };
     let started = Instant::now();
@@ -217,8 +222,9 @@ fn map_report(args: MapArgs) -> anyhow::Result<()> {
         outcomes.push(outcome);
     }
     println!(
-        "## Map building (seed {}, {} threads; real maps: {})
+        "## Map building ({}seed {}, {} threads; real maps: {})
 ",
+        if site_params.tilted { "tilted, " } else { "" },
         site_params.seed,
         rayon::current_num_threads(),
         data.as_deref()

@@ -58,6 +58,10 @@ pub struct MapSiteParams {
     pub seed: u64,
     /// The worlds to use, by name (`floor`, `intel-lab`, …); empty: all of them.
     pub worlds: Vec<String>,
+    /// Tilted sensors at known heights and pitches (as `SimulateOptions::tilted`), at the same
+    /// places: the overlap rule of the placement is judged on level views, so a tilted site
+    /// overlaps less [-].
+    pub tilted: bool,
 }
 
 impl Default for MapSiteParams {
@@ -68,6 +72,7 @@ impl Default for MapSiteParams {
             min_overlap: 0.3,
             min_spacing_m: 1.0,
             seed: 1,
+            tilted: false,
         }
     }
 }
@@ -150,6 +155,7 @@ pub fn map_sites(data_dir: Option<&Path>, params: &MapSiteParams) -> Vec<MapSite
             }
             let options = SimulateOptions {
                 seed,
+                tilted: params.tilted,
                 ..SimulateOptions::default()
             };
             sites.push(MapSite {
