@@ -338,6 +338,9 @@ pub fn assemble(
             }
             optimized.world_from_sensor[leaf] = None;
             optimized.covariance[leaf] = None;
+            // Its edge had no residual (a leaf is free to sit where its one pair puts it), so the
+            // χ² stands; its degrees of freedom go with it.
+            optimized.edges_used = optimized.edges_used.saturating_sub(1);
             plan.keep.retain(|&j| j != k);
             plan.tree.retain(|&j| j != k);
             plan.unreached[leaf] = Some(format!("its only kept pair ({other}) is {why}"));

@@ -402,10 +402,16 @@ fn a_leaf_whose_own_pairs_disagree_is_not_placed() {
         .pairs
         .iter()
         .any(|p| matches!(&p.use_, PairUse::Dropped(why) if why.starts_with("north not placed"))));
-    // The other three stand, at the truth.
+    // The other three stand, at the truth, and the degrees of freedom count the edges left.
     let bad = misplaced(&result, sim);
     assert_eq!(bad.len(), 1, "{bad:#?}");
     assert!(bad[0].starts_with("north: not placed"), "{bad:#?}");
+    let used = result
+        .pairs
+        .iter()
+        .filter(|p| matches!(p.use_, PairUse::Tree | PairUse::Loop))
+        .count();
+    assert_eq!(result.chi2.1, 3 * (used + 1 - 3));
     // With nothing against it (north – east did not match either) the one wrong pair does place
     // north, warned as unverified: no evidence in the pairs says otherwise.
     let alone = doctored
