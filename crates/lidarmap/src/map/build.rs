@@ -350,7 +350,10 @@ pub fn assemble(
         }
     }
     // 9. Placements, pair uses, clouds and warnings.
-    let mut warnings: Vec<String> = reference_doubt.into_iter().collect();
+    let mut warnings: Vec<String> = reference_doubt
+        .into_iter()
+        .chain(isolated_reference(site, &graph, &report, &plan))
+        .collect();
     let placements = placements(site, &graph, &report, &plan, &optimized, &mut warnings);
     let pairs = pair_reports(site, registrations, &graph, &report, &plan, &placements);
     let clouds = clouds(site, scans, &placements, &params.register);
@@ -412,6 +415,46 @@ fn contested_leaves(
             Some((i, lone, why))
         })
         .collect()
+}
+
+/// When no kept pair links the reference to anything while other sensors are linked among
+/// themselves: the warning that names the best-linked of the largest such group, whose frame
+/// would place them (the world frame is the reference's, and nothing else can be placed in it).
+fn isolated_reference(
+    site: &Site,
+    graph: &Graph,
+    report: &CycleReport,
+    plan: &Plan,
+) -> Option<String> {
+    let root = site.reference;
+    let kept = |k: &usize| plan.keep.contains(k) || report.kept.contains(k);
+    if graph.edges_at(root).any(|k| kept(&k)) {
+        return None;
+    }
+    let n = site.sensors.len();
+    let mut size = vec![0usize; n];
+    for i in (0..n).filter(|&i| i != root) {
+        size[report.components[i]] += 1;
+    }
+    let (component, members) = size
+        .iter()
+        .enumerate()
+        .max_by(|(a, x), (b, y)| x.cmp(y).then(b.cmp(a)))?;
+    if *members < 2 {
+        return None;
+    }
+    let best = (0..n)
+        .filter(|&i| i != root && report.components[i] == component)
+        .max_by(|&a, &b| {
+            let links = |i: usize| graph.edges_at(i).filter(kept).count();
+            links(a).cmp(&links(b)).then(b.cmp(&a))
+        })?;
+    Some(format!(
+        "the reference {} has no reliable pair, so nothing else can be placed in its frame; {} \
+         sensors are linked among themselves: `reference = \"{}\"` in the site file (the \
+         best-linked of them) would place them",
+        site.sensors[root].name, members, site.sensors[best].name
+    ))
 }
 
 /// Step 7: the kept edges to cut, with why, so that no two placed sensors contradict each other;

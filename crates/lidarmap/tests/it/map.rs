@@ -200,6 +200,53 @@ fn store_room_map() -> &'static (SimulatedSite, MapResult) {
 }
 
 #[test]
+fn an_isolated_reference_names_a_sensor_that_would_place_the_rest() {
+    // The store room's sensor as the reference: it overlaps nobody, so nothing else can be placed
+    // in its frame, and the warning names the best-linked sensor of the room instead.
+    let (sim, _) = store_room_map();
+    let mut lonely = sim.clone();
+    lonely.site.reference = sim.site.sensors.len() - 1;
+    let result = build(&lonely);
+    let placed = result
+        .map
+        .placements
+        .iter()
+        .filter(|p| p.world_from_sensor.is_some())
+        .count();
+    assert_eq!(placed, 1, "{}", explain(&result));
+    let warning = result
+        .warnings
+        .first()
+        .unwrap_or_else(|| panic!("no warnings"));
+    let room: Vec<&str> = sim.site.sensors[..sim.site.sensors.len() - 1]
+        .iter()
+        .map(|s| s.name.as_str())
+        .collect();
+    assert!(
+        warning.starts_with("the reference store-room has no reliable pair"),
+        "{warning}"
+    );
+    assert!(
+        warning.contains(&format!(
+            "{} sensors are linked among themselves",
+            room.len()
+        )),
+        "{warning}"
+    );
+    assert!(
+        room.iter()
+            .any(|name| warning.contains(&format!("`reference = \"{name}\"`"))),
+        "{warning}"
+    );
+    // With a reference in the room, no such warning.
+    let (_, usual) = store_room_map();
+    assert!(usual
+        .warnings
+        .iter()
+        .all(|w| !w.starts_with("the reference")));
+}
+
+#[test]
 fn sensor_in_a_separate_room_is_not_placed_and_says_why() {
     let (sim, result) = store_room_map();
     let n = sim.site.sensors.len();
