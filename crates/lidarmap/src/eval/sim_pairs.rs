@@ -7,9 +7,9 @@
 
 use crate::eval::{Band, EvalPair};
 use crate::geometry::Pose2;
-use crate::map::{simulate_mounted_scan, tilted_mount};
+use crate::map::{mounts, simulate_mounted_scan};
 use crate::register::ProjectionParams;
-use crate::scan::{fuse_median, Mount, Scan, View};
+use crate::scan::{fuse_median, Scan, View};
 use crate::sim::{
     mounted_scan_overlap, place_wall_sensor, scan_overlap, simulate_scan, MapMetadata,
     OccupancyGrid, People, PlacementParams, SensorModel, World, WorldKind,
@@ -32,7 +32,7 @@ pub struct SimPairParams {
     /// Scans recorded per sensor and fused into one by the per-beam median ([`fuse_median`]),
     /// each with its own crowd; 1: a single scan [-].
     pub fused_scans: usize,
-    /// Tilted sensors at known heights and pitches ([`tilted_mount`]), floor hits removed;
+    /// Tilted sensors at known heights and pitches ([`mounts`]), floor hits removed;
     /// otherwise level [-].
     pub tilted: bool,
     /// Seed of every random choice.
@@ -142,16 +142,7 @@ fn world_pairs(
         (0..params.placements_per_world)
             .filter_map(|_| place_wall_sensor(world, &mut rng, &placement)),
     );
-    let mounts: Vec<Mount> = poses
-        .iter()
-        .map(|_| {
-            if params.tilted {
-                tilted_mount(&mut rng)
-            } else {
-                Mount::LEVEL
-            }
-        })
-        .collect();
+    let mounts = mounts(poses.len(), params.tilted, &mut rng);
     let people = People::new(params.people, PERSON_RADIUS_M);
     let scans: Vec<_> = poses
         .iter()
@@ -181,23 +172,27 @@ fn world_pairs(
     let candidates: Vec<(usize, usize)> = (0..poses.len())
         .flat_map(|i| ((i + 1)..poses.len()).map(move |j| (i, j)))
         .collect();
+    // The projected views, for the tilted overlap only (the level one reads the scans).
     let floor_margin_m = ProjectionParams::default().floor_margin_m;
-    let views: Vec<View> = scans
-        .iter()
-        .zip(&mounts)
-        .map(|(scan, mount)| View::new(scan, mount, floor_margin_m))
-        .collect();
+    let views: Vec<View> = if params.tilted {
+        scans
+            .iter()
+            .zip(&mounts)
+            .map(|(scan, mount)| View::new(scan, mount, floor_margin_m))
+            .collect()
+    } else {
+        Vec::new()
+    };
     let overlaps: Vec<f64> = candidates
         .par_iter()
         .map(|&(i, j)| {
             let one_way = |a: usize, b: usize| {
                 if params.tilted {
-                    let (pa, pb) = (&poses[a], &poses[b]);
                     mounted_scan_overlap(
                         world,
-                        pa,
+                        &poses[a],
                         &views[a],
-                        pb,
+                        &poses[b],
                         &mounts[b],
                         &model,
                         floor_margin_m,

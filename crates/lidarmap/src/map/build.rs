@@ -427,7 +427,7 @@ fn isolated_reference(
     plan: &Plan,
 ) -> Option<String> {
     let root = site.reference;
-    let kept = |k: &usize| plan.keep.contains(k) || report.kept.contains(k);
+    let kept = |k: &usize| plan.keep.contains(k);
     if graph.edges_at(root).any(|k| kept(&k)) {
         return None;
     }

@@ -20,8 +20,7 @@ pub use build::{
 };
 pub use outputs::{write_outputs, OutputError, OUTPUT_FILES};
 pub use simulated::{
-    placement_errors, simulate_mounted_scan, simulate_site, tilted_mount, SimulateOptions,
-    SimulatedSite,
+    mounts, placement_errors, simulate_mounted_scan, simulate_site, SimulateOptions, SimulatedSite,
 };
 pub use site::{load_site, parse_site, SensorSpec, Site, SiteError, SiteParams, TreePair};
 

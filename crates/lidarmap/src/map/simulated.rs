@@ -72,17 +72,7 @@ pub struct SimulatedSite {
 /// One scan per sensor of `scenario` (see the module docs).
 pub fn simulate_site(scenario: &Scenario, options: &SimulateOptions) -> SimulatedSite {
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
-    let mounts: Vec<Mount> = scenario
-        .sensors
-        .iter()
-        .map(|_| {
-            if options.tilted {
-                tilted_mount(&mut rng)
-            } else {
-                Mount::LEVEL
-            }
-        })
-        .collect();
+    let mounts = mounts(scenario.sensors.len(), options.tilted, &mut rng);
     let origins = scenario.sensors.iter().map(|(_, p)| Point::new(p.x, p.y));
     let people = People::new(options.people, PERSON_RADIUS_M)
         .keeping_away_from(origins, PERSON_KEEP_AWAY_M)
@@ -124,15 +114,23 @@ pub fn simulate_site(scenario: &Scenario, options: &SimulateOptions) -> Simulate
     }
 }
 
-/// A random tilted mounting: a height in [`TILTED_HEIGHT_M`] and a pitch (nose down) in
-/// [`TILTED_PITCH_DEG`], uniform.
-pub fn tilted_mount(rng: &mut impl Rng) -> Mount {
+/// `count` mountings: level (drawing nothing from `rng`), or tilted, each with a height in
+/// [`TILTED_HEIGHT_M`] and a pitch (nose down) in [`TILTED_PITCH_DEG`], uniform.
+pub fn mounts(count: usize, tilted: bool, rng: &mut impl Rng) -> Vec<Mount> {
     let (h0, h1) = TILTED_HEIGHT_M;
     let (p0, p1) = TILTED_PITCH_DEG;
-    Mount {
-        height_m: Some(rng.random_range(h0..=h1)),
-        pitch_rad: rng.random_range(p0..=p1).to_radians(),
-    }
+    (0..count)
+        .map(|_| {
+            if tilted {
+                Mount {
+                    height_m: Some(rng.random_range(h0..=h1)),
+                    pitch_rad: rng.random_range(p0..=p1).to_radians(),
+                }
+            } else {
+                Mount::LEVEL
+            }
+        })
+        .collect()
 }
 
 /// One scan of `world` from a sensor at `world_from_sensor` (its horizontal pose) mounted as

@@ -309,6 +309,31 @@ fn office() -> &'static (
     })
 }
 
+/// `registrations` with every pair touching `sensor` made wrong: each pair listed in `wrong`
+/// moved by its offset (a_from_b · offset, still `matched`), every other one `no_match`.
+fn with_wrong_pairs(
+    registrations: &[lidarmap::map::PairRegistration],
+    sensor: usize,
+    wrong: &[((usize, usize), Pose2)],
+) -> Vec<lidarmap::map::PairRegistration> {
+    let mut doctored = registrations.to_vec();
+    for r in doctored
+        .iter_mut()
+        .filter(|r| r.a == sensor || r.b == sensor)
+    {
+        match wrong.iter().find(|(pair, _)| *pair == (r.a, r.b)) {
+            Some((_, offset)) => {
+                r.registration.a_from_b = Some(r.registration.a_from_b.unwrap() * *offset);
+            }
+            None => {
+                r.registration.status = Status::NoMatch;
+                r.registration.a_from_b = None;
+            }
+        }
+    }
+    doctored
+}
+
 #[test]
 fn wrong_pair_in_an_explicit_tree_is_dropped_by_the_loop_check_not_used() {
     let (sim, prepared, registrations) = office();
@@ -373,16 +398,8 @@ fn a_sensor_placed_by_one_wrong_pair_is_cut_off_by_the_free_space_check() {
     // turned 90°. No loop can refute it; the walls it puts north's scan on lie where west, east
     // and south saw free space.
     let (sim, prepared, registrations) = office();
-    let mut doctored = registrations.clone();
-    for r in doctored.iter_mut().filter(|r| r.b == 1 || r.a == 1) {
-        if (r.a, r.b) == (0, 1) {
-            let truth = r.registration.a_from_b.unwrap();
-            r.registration.a_from_b = Some(truth * Pose2::new(3.0, 0.0, 90f64.to_radians()));
-        } else {
-            r.registration.status = Status::NoMatch;
-            r.registration.a_from_b = None;
-        }
-    }
+    let west_north = Pose2::new(3.0, 0.0, 90f64.to_radians());
+    let doctored = with_wrong_pairs(registrations, 1, &[((0, 1), west_north)]);
     let site = &sim.site;
     let result = assemble(site, &sim.scans, prepared, &doctored, &site.params).unwrap();
     let pair = result
@@ -422,19 +439,9 @@ fn a_leaf_whose_own_pairs_disagree_is_not_placed() {
     // one of the two and drops the other; the free-space check is off, so only the rule that a
     // leaf its own pairs contradict stays unplaced keeps north from a wrong place.
     let (sim, prepared, registrations) = office();
-    let mut doctored = registrations.clone();
-    for r in doctored.iter_mut().filter(|r| r.b == 1 || r.a == 1) {
-        let off = match (r.a, r.b) {
-            (0, 1) => Pose2::new(1.0, 0.0, 10f64.to_radians()),
-            (1, 2) => Pose2::new(2.0, 0.5, -15f64.to_radians()),
-            _ => {
-                r.registration.status = Status::NoMatch;
-                r.registration.a_from_b = None;
-                continue;
-            }
-        };
-        r.registration.a_from_b = Some(r.registration.a_from_b.unwrap() * off);
-    }
+    let west_north = ((0, 1), Pose2::new(1.0, 0.0, 10f64.to_radians()));
+    let north_east = ((1, 2), Pose2::new(2.0, 0.5, -15f64.to_radians()));
+    let doctored = with_wrong_pairs(registrations, 1, &[west_north, north_east]);
     let mut site = sim.site.clone();
     site.params.map.verify.enabled = false;
     let result = assemble(&site, &sim.scans, prepared, &doctored, &site.params).unwrap();
@@ -461,17 +468,7 @@ fn a_leaf_whose_own_pairs_disagree_is_not_placed() {
     assert_eq!(result.chi2.1, 3 * (used + 1 - 3));
     // With nothing against it (north – east did not match either) the one wrong pair does place
     // north, warned as unverified: no evidence in the pairs says otherwise.
-    let alone = doctored
-        .iter()
-        .cloned()
-        .map(|mut r| {
-            if (r.a, r.b) == (1, 2) {
-                r.registration.status = Status::NoMatch;
-                r.registration.a_from_b = None;
-            }
-            r
-        })
-        .collect::<Vec<_>>();
+    let alone = with_wrong_pairs(registrations, 1, &[west_north]);
     let result = assemble(&site, &sim.scans, prepared, &alone, &site.params).unwrap();
     let north = placement_errors(&result.map, result.reference, &sim.world_from_sensor)[1];
     assert!(north.is_some_and(|(dt, _)| dt > 0.5), "{north:?}");
@@ -488,19 +485,9 @@ fn a_reference_held_by_one_contradicted_pair_is_warned_about() {
     // did not match. One of the two is kept, the other dropped: west stays the world frame, but
     // everything else now rests on one pair that west's other pair contradicts.
     let (sim, prepared, registrations) = office();
-    let mut doctored = registrations.clone();
-    for r in doctored.iter_mut().filter(|r| r.a == 0) {
-        let off = match r.b {
-            1 => Pose2::new(1.0, 0.0, 10f64.to_radians()),
-            2 => Pose2::new(2.0, 0.5, -15f64.to_radians()),
-            _ => {
-                r.registration.status = Status::NoMatch;
-                r.registration.a_from_b = None;
-                continue;
-            }
-        };
-        r.registration.a_from_b = Some(r.registration.a_from_b.unwrap() * off);
-    }
+    let west_north = ((0, 1), Pose2::new(1.0, 0.0, 10f64.to_radians()));
+    let west_east = ((0, 2), Pose2::new(2.0, 0.5, -15f64.to_radians()));
+    let doctored = with_wrong_pairs(registrations, 0, &[west_north, west_east]);
     let mut site = sim.site.clone();
     site.params.map.verify.enabled = false;
     let result = assemble(&site, &sim.scans, prepared, &doctored, &site.params).unwrap();
