@@ -116,6 +116,10 @@ pub const COMMENTS: &[(&str, &str)] = &[
     ("refine.converged_deg", "… and turns less than this [deg]."),
     ("decision", "Confidence: shortlist, refinement and the judgement against the best distinct alternative."),
     ("decision.scored", "Hypotheses tested for consistency, strongest votes first [-]."),
+    (
+        "decision.rescued",
+        "Of those, the strongest this many that fail the coarse test are aligned briefly (a few ICP steps) and tested again: a vote peak can sit half a metre from the pose it stands for [-].",
+    ),
     ("decision.refined", "Distinct consistent hypotheses refined, at most [-] …"),
     ("decision.min_coarse_share", "… each with at least this share of the strongest one's coarse evidence (surface agreeing minus 3x surface contradicting, at the coarse tolerances) [-]."),
     ("decision.distinct_m", "Two poses farther apart than this are distinct [m] …"),
@@ -142,6 +146,11 @@ pub const COMMENTS: &[(&str, &str)] = &[
     ),
     ("decision.max_position_std_m", "Largest position standard deviation of a match, along its weakest direction [m]."),
     ("decision.max_heading_std_deg", "Largest heading standard deviation of a match [deg]."),
+    (
+        "decision.slide_steps",
+        "Starts either side of the answer, along its least certain direction, from which a narrow refinement looks for a better optimum nearby (a corridor's wide first gate can pull the refinement a few decimetres along it) [-]. 0: no search.",
+    ),
+    ("decision.slide_step_m", "Spacing of those starts, and the narrow refinement's first gate [m]."),
     ("decision.alternatives", "Alternatives reported [-]."),
 ];
 

@@ -311,14 +311,29 @@ pub fn assemble(
         )?;
         // 7. Every pair of placed sensors at its map pose: cut the links that contradict free
         //    space, and go again.
-        if !params.map.verify.enabled || round == params.map.verify.max_rounds {
+        if !params.map.verify.enabled {
             break (report, plan, optimized);
         }
-        round += 1;
         let cuts = cuts_for_conflicts(site, &graph, &plan, &mut verifier, &optimized);
         if cuts.is_empty() {
             break (report, plan, optimized);
         }
+        if round == params.map.verify.max_rounds {
+            // Out of rounds with sensors still contradicting each other: what lies beyond the
+            // cuts is not placed rather than placed against the evidence.
+            let (mut report, mut plan, mut optimized) = (report, plan, optimized);
+            unplace_beyond(
+                site,
+                &cuts,
+                &mut report,
+                &mut plan,
+                &mut optimized,
+                &graph,
+                round,
+            );
+            break (report, plan, optimized);
+        }
+        round += 1;
         cut.extend(cuts);
     };
     // 8. No leaf placed against its own evidence (automatic tree only: a given tree is followed).
@@ -372,6 +387,67 @@ pub fn assemble(
             3 * (optimized.edges_used + 1).saturating_sub(placed),
         ),
     })
+}
+
+/// The last round of step 7: the cut edges are dropped and every sensor they separate from the
+/// reference is not placed (no re-attachment through other edges: that would need another round).
+fn unplace_beyond(
+    site: &Site,
+    cuts: &[(usize, String)],
+    report: &mut CycleReport,
+    plan: &mut Plan,
+    optimized: &mut Optimized,
+    graph: &Graph,
+    rounds: usize,
+) {
+    let n = site.sensors.len();
+    let is_cut = |k: &usize| cuts.iter().any(|(j, _)| j == k);
+    plan.keep.retain(|k| !is_cut(k));
+    plan.tree.retain(|k| !is_cut(k));
+    // The sensors still reached from the reference over the remaining tree.
+    let mut reached = vec![false; n];
+    reached[site.reference] = true;
+    let mut stack = vec![site.reference];
+    while let Some(i) = stack.pop() {
+        for &k in &plan.tree {
+            let e = &graph.edges[k];
+            let other = if e.from == i {
+                e.to
+            } else if e.to == i {
+                e.from
+            } else {
+                continue;
+            };
+            if !reached[other] {
+                reached[other] = true;
+                stack.push(other);
+            }
+        }
+    }
+    for (k, why) in cuts {
+        report.edge_use[*k] = EdgeUse::Dropped {
+            reason: format!("{why} (the last round of the check: not re-tried)"),
+        };
+    }
+    let beyond: Vec<usize> = (0..n)
+        .filter(|&i| !reached[i] && optimized.world_from_sensor[i].is_some())
+        .collect();
+    for i in beyond {
+        optimized.world_from_sensor[i] = None;
+        optimized.covariance[i] = None;
+        plan.unreached[i] = Some(format!(
+            "the free-space check cut its link to the reference in its last round ({rounds} \
+             rounds of cutting ran out), and its place was not re-tried"
+        ));
+    }
+    let kept_inside = plan
+        .keep
+        .iter()
+        .filter(|&&k| reached[graph.edges[k].from] && reached[graph.edges[k].to])
+        .count();
+    plan.keep
+        .retain(|&k| reached[graph.edges[k].from] && reached[graph.edges[k].to]);
+    optimized.edges_used = kept_inside;
 }
 
 /// Step 8: the placed leaves whose own pairs contradict their place, as (leaf, its lone kept
@@ -467,7 +543,7 @@ fn cuts_for_conflicts(
     optimized: &Optimized,
 ) -> Vec<(usize, String)> {
     let name = |i: usize| site.sensors[i].name.as_str();
-    let conflicts = verifier.conflicts(&optimized.world_from_sensor);
+    let (conflicts, confirms) = verifier.test_all(&optimized.world_from_sensor);
     let n = site.sensors.len();
     let mut cut = Vec::new();
     for c in cuts(
@@ -477,6 +553,7 @@ fn cuts_for_conflicts(
         &plan.keep,
         site.reference,
         &conflicts,
+        &confirms,
     ) {
         let w = c.worst;
         let other = if w.seer == w.a { w.b } else { w.a };

@@ -15,18 +15,25 @@
 //! 1. For every pair (a, b) of placed sensors, a_from_b = world_from_a⁻¹ · world_from_b, run the
 //!    strict consistency test ([`consistency_at`]) in both directions. The pair conflicts when in
 //!    one direction at least `min_violation_m` of surface lies in the other's free space and that
-//!    is more than `min_violation_ratio` of what the other sensor could see. At the true poses of
-//!    the simulated sites the worst pair of 1,225 has 0.27 m in free space (a grazing wall); a
-//!    misplaced group has dozens of pairs at 1–2 m and 20–100 %.
+//!    is more than `min_violation_ratio` of what the other sensor could see. It confirms the map
+//!    when it would pass as a registration's answer: at least `decision.min_agreeing_m` of
+//!    surface agrees and no more lies in free space than `consistency.max_violation_ratio`. At the
+//!    true poses of the simulated map sites (level, 1,225 pairs at most per site) the worst pair
+//!    has 0.27 m in free space (a grazing wall); a misplaced group has dozens of pairs at 1–2 m
+//!    and 20–100 %.
 //! 2. Blame the links. Every tree edge (of the spanning tree the map was composed along, hung from
 //!    the reference) splits the placed sensors into its subtree and the rest; count the conflicts
-//!    it lies between (one sensor on each side). A wrong link hangs a whole group where it does
-//!    not belong, and every conflict of that group lies across it, while a right link inside the
-//!    group or outside it separates only some. Cut the tree edge between the most conflicts
-//!    (ties: the least total confidence crossing) together with every kept loop edge across the
-//!    same split, set its conflicts aside, and repeat until none is left. (A minimum cut per
-//!    conflict does worse: it cuts a weakly joined group of right sensors off from the misplaced
-//!    one that contradicts them, instead of the misplaced one's own link.)
+//!    and the confirmations it lies between (one sensor on each side). A wrong link hangs a group
+//!    where it does not belong: every conflict of that group lies across it, and hardly a pair
+//!    confirms it. A right link above a misplaced group lies between some of the same conflicts,
+//!    but also between the pairs of right sensors that confirm each other across it. Cut the tree
+//!    edge with the most conflicts per confirmation (conflicts / (confirmations + 1); ties: more
+//!    conflicts, then the least total confidence crossing) together with every kept loop edge
+//!    across the same split, set its conflicts and confirmations aside, and repeat until no
+//!    conflict is left. (Counting conflicts alone let a misplaced group that contradicts itself
+//!    outvote its own wrong link: on utexas-gdc-2-50 it cut a split held by 13 confirming pairs
+//!    and placed 43 sensors 15–50 m off. A minimum cut per conflict does worse still: it cuts a
+//!    weakly joined group of right sensors off from the misplaced one that contradicts them.)
 //!
 //! The caller re-runs the loop check without the cut edges and checks again; results are cached
 //! per pair and recomputed only where the relative pose moved.
@@ -52,11 +59,15 @@ pub struct VerifyParams {
     /// free space.
     pub enabled: bool,
     /// Least surface of one sensor in the other's free space for a conflict [m]. Larger: more
-    /// tolerant of people and moved objects between scans; misplaced sensors go unnoticed.
+    /// tolerant of people and moved objects between scans; misplaced sensors go unnoticed. (At
+    /// the simulated sites' true poses no pair has more than 0.27 m; at 1.0 m a sensor of
+    /// intel-lab-50 placed 17.7 m off and one of yujin-office-50 placed 6.5 m off went unnoticed,
+    /// with 0.9 m each.)
     pub min_violation_m: f64,
     /// …and least share of what the other sensor could see [-].
     pub min_violation_ratio: f64,
-    /// Rounds of cutting and re-checking at most [-].
+    /// Rounds of cutting and re-checking at most [-]; when they run out with conflicts left, the
+    /// sensors beyond the last cuts are not placed.
     pub max_rounds: usize,
     /// A pair is tested again when its relative pose moved this much since its last test [m].
     pub retest_m: f64,
@@ -68,7 +79,7 @@ impl Default for VerifyParams {
     fn default() -> Self {
         Self {
             enabled: true,
-            min_violation_m: 1.0,
+            min_violation_m: 0.6,
             min_violation_ratio: 0.12,
             max_rounds: 12,
             retest_m: 0.02,
@@ -107,8 +118,20 @@ pub(super) struct Conflict {
     pub ratio: f64,
 }
 
-/// A pair's last test: the a_from_b tested and its conflict.
-type Tested = (Pose2, Option<Conflict>);
+/// What one pair's test found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Verdict {
+    /// One's surface in the other's free space.
+    Conflict(Conflict),
+    /// The map pose would pass as the pair's registered answer: enough surface agrees and no
+    /// more lies in free space than a registration allows.
+    Confirms,
+    /// Neither: little in common, or a few violations under the conflict limits.
+    Neutral,
+}
+
+/// A pair's last test: the a_from_b tested and its verdict.
+type Tested = (Pose2, Verdict);
 
 /// The pair tests with their cache.
 pub(super) struct Verifier<'a> {
@@ -133,8 +156,12 @@ impl<'a> Verifier<'a> {
         }
     }
 
-    /// Step 1: every conflict among the placed sensors, the worst (most surface) first.
-    pub fn conflicts(&mut self, world_from_sensor: &[Option<Pose2>]) -> Vec<Conflict> {
+    /// Step 1: every conflict among the placed sensors, the worst (most surface) first, and the
+    /// pairs that confirm their map pose (a < b).
+    pub fn test_all(
+        &mut self,
+        world_from_sensor: &[Option<Pose2>],
+    ) -> (Vec<Conflict>, Vec<(usize, usize)>) {
         let placed: Vec<(usize, Pose2)> = world_from_sensor
             .iter()
             .enumerate()
@@ -159,22 +186,33 @@ impl<'a> Verifier<'a> {
             .map(|(a, b, a_from_b)| ((a, b), (a_from_b, self.test(a, b, &a_from_b))))
             .collect();
         self.tested.extend(results);
-        let mut conflicts: Vec<Conflict> = placed
-            .iter()
-            .enumerate()
-            .flat_map(|(x, &(a, _))| placed[x + 1..].iter().map(move |&(b, _)| (a, b)))
-            .filter_map(|key| self.tested.get(&key).and_then(|(_, c)| *c))
-            .collect();
+        let mut conflicts = Vec::new();
+        let mut confirms = Vec::new();
+        for (x, &(a, _)) in placed.iter().enumerate() {
+            for &(b, _) in &placed[x + 1..] {
+                match self.tested.get(&(a, b)).map(|(_, v)| *v) {
+                    Some(Verdict::Conflict(c)) => conflicts.push(c),
+                    Some(Verdict::Confirms) => confirms.push((a, b)),
+                    _ => {}
+                }
+            }
+        }
         conflicts.sort_by(|p, q| {
             q.violate_m
                 .total_cmp(&p.violate_m)
                 .then((p.a, p.b).cmp(&(q.a, q.b)))
         });
-        conflicts
+        (conflicts, confirms)
+    }
+
+    /// [`Verifier::test_all`]'s conflicts alone.
+    #[cfg(test)]
+    pub fn conflicts(&mut self, world_from_sensor: &[Option<Pose2>]) -> Vec<Conflict> {
+        self.test_all(world_from_sensor).0
     }
 
     /// One pair's test.
-    fn test(&self, a: usize, b: usize, a_from_b: &Pose2) -> Option<Conflict> {
+    fn test(&self, a: usize, b: usize, a_from_b: &Pose2) -> Verdict {
         let c = consistency_at(
             &self.prepared[a],
             &self.prepared[b],
@@ -182,7 +220,7 @@ impl<'a> Verifier<'a> {
             self.register,
         );
         // b's surface in a's free space, and a's in b's.
-        [(a, c.b_in_a), (b, c.a_in_b)]
+        let conflict = [(a, c.b_in_a), (b, c.a_in_b)]
             .into_iter()
             .filter(|(_, t)| {
                 t.violate_m >= self.params.min_violation_m
@@ -195,7 +233,16 @@ impl<'a> Verifier<'a> {
                 seer,
                 violate_m: t.violate_m,
                 ratio: t.violation_ratio(),
-            })
+            });
+        if let Some(conflict) = conflict {
+            Verdict::Conflict(conflict)
+        } else if c.agreeing_m() >= self.register.decision.min_agreeing_m
+            && c.violation_ratio() <= self.register.consistency.max_violation_ratio
+        {
+            Verdict::Confirms
+        } else {
+            Verdict::Neutral
+        }
     }
 }
 
@@ -219,6 +266,7 @@ pub(super) fn cuts(
     keep: &[usize],
     root: usize,
     conflicts: &[Conflict],
+    confirms: &[(usize, usize)],
 ) -> Vec<Cut> {
     let forest = RootedForest::new(n, edges, tree, root);
     // The sensor below each tree edge (its end farther from the root).
@@ -239,6 +287,10 @@ pub(super) fn cuts(
             Some((*c, path.into_iter().map(|(_, k)| k).collect()))
         })
         .collect();
+    let mut held: Vec<Vec<usize>> = confirms
+        .iter()
+        .filter_map(|&(a, b)| Some(forest.path(a, b)?.into_iter().map(|(_, k)| k).collect()))
+        .collect();
     let mut cuts = Vec::new();
     loop {
         let mut count = vec![0usize; edges.len()];
@@ -247,6 +299,15 @@ pub(super) fn cuts(
                 count[k] += 1;
             }
         }
+        let mut support = vec![0usize; edges.len()];
+        for path in &held {
+            for &k in path {
+                support[k] += 1;
+            }
+        }
+        // Conflicts per confirmation (+1) across the split: a wrong link is held by itself and
+        // little else, a right one by the pairs that confirm it.
+        let blame = |k: usize| count[k] as f64 / (support[k] as f64 + 1.0);
         // Each tree edge between open conflicts: the kept edges across its split and their
         // total confidence. The most conflicts win, then the least confidence, then the lower
         // child sensor.
@@ -266,8 +327,9 @@ pub(super) fn cuts(
                 (k, across, confidence)
             })
             .max_by(|(a, _, conf_a), (b, _, conf_b)| {
-                count[*a]
-                    .cmp(&count[*b])
+                blame(*a)
+                    .total_cmp(&blame(*b))
+                    .then(count[*a].cmp(&count[*b]))
                     .then(conf_b.total_cmp(conf_a))
                     .then(child(*b).cmp(&child(*a)))
             });
@@ -284,6 +346,7 @@ pub(super) fn cuts(
             worst,
         });
         open.retain(|(_, path)| !path.contains(&k));
+        held.retain(|path| !path.contains(&k));
     }
     cuts
 }
@@ -339,7 +402,7 @@ mod tests {
             conflict(2, 4),
             conflict(0, 5),
         ];
-        let cuts = cuts(6, &edges, &tree, &keep, 0, &conflicts);
+        let cuts = cuts(6, &edges, &tree, &keep, 0, &conflicts, &[]);
         assert_eq!(cuts.len(), 1, "{cuts:?}");
         // Both 1 — 3 and 3 — 4 lie between all four; the tie goes to the split with less
         // confidence across it: 3 — 4 and the loop 2 — 4 (0.5) rather than 1 — 3 and 2 — 4 (0.9).
@@ -354,7 +417,7 @@ mod tests {
         let conflicts = [conflict(3, 5), conflict(0, 2), conflict(0, 6)];
         let mut edges = edges;
         edges.push(edge(6, 7, 0.5)); // 6 is not on the tree: its conflict is skipped
-        let cuts = cuts(8, &edges, &tree, &keep, 0, &conflicts);
+        let cuts = cuts(8, &edges, &tree, &keep, 0, &conflicts, &[]);
         let cut: Vec<Vec<usize>> = cuts.iter().map(|c| c.edges.clone()).collect();
         // Each the split with less confidence across: 3 — 4 with the loop 2 — 4 (0.5) rather
         // than 4 — 5 (0.8); then, 2 — 4 gone, 1 — 2 (0.8) rather than 0 — 1 (0.9).
@@ -402,5 +465,39 @@ mod tests {
         // Back at the truth, the cache answers for the pairs that did not move.
         world[3] = Some(sim.world_from_sensor[3]);
         assert_eq!(verifier.conflicts(&world), Vec::new());
+    }
+
+    #[test]
+    fn a_split_that_pairs_confirm_is_not_cut_for_the_wrong_link_above_it() {
+        // 0 — 1 — 2 — 3 — 4 — 5 as the tree, 0 the root, 1 — 2 the wrong link: {2, 3, 4, 5} is
+        // misplaced as a whole. {4, 5} contradict 0 and 1; two pairs inside the group
+        // contradict each other a little (a passer-by, a slide), so 3 — 4 lies between six
+        // conflicts and the wrong link between four. But 3 — 4 is held by pairs that confirm
+        // it (3 — 4, 2 — 5), the wrong link by none.
+        let edges = vec![
+            edge(0, 1, 0.9), // 0
+            edge(1, 2, 0.3), // 1: the wrong link
+            edge(2, 3, 0.8), // 2
+            edge(3, 4, 0.8), // 3
+            edge(4, 5, 0.8), // 4
+        ];
+        let tree = vec![0, 1, 2, 3, 4];
+        let conflicts = [
+            conflict(0, 4),
+            conflict(1, 4),
+            conflict(0, 5),
+            conflict(1, 5),
+            conflict(2, 4),
+            conflict(3, 5),
+        ];
+        let confirms = [(2, 3), (3, 4), (2, 5), (4, 5)];
+        // By conflicts alone the right link goes.
+        let by_count = cuts(6, &edges, &tree, &tree, 0, &conflicts, &[]);
+        assert_eq!(by_count[0].edges, vec![3], "{by_count:?}");
+        assert_eq!(by_count[0].conflicts, 6);
+        // Per confirmation: 6 / (2 + 1) across 3 — 4, 4 / (0 + 1) across the wrong link.
+        let by_blame = cuts(6, &edges, &tree, &tree, 0, &conflicts, &confirms);
+        assert_eq!(by_blame[0].edges, vec![1], "{by_blame:?}");
+        assert_eq!(by_blame[0].conflicts, 4);
     }
 }

@@ -40,6 +40,10 @@ use serde::{Deserialize, Serialize};
 pub struct DecisionParams {
     /// Hypotheses tested for consistency, strongest votes first [-].
     pub scored: usize,
+    /// Of those, the strongest this many that fail the coarse test are aligned briefly (a few
+    /// ICP steps) and tested again: a vote peak can sit half a metre from the pose it stands
+    /// for, far enough to put walls in the other sensor's free space [-].
+    pub rescued: usize,
     /// Distinct consistent hypotheses refined, at most [-] …
     pub refined: usize,
     /// … each with at least this share of the strongest one's coarse evidence (surface agreeing
@@ -69,12 +73,19 @@ pub struct DecisionParams {
     pub max_heading_std_deg: f64,
     /// Alternatives reported [-].
     pub alternatives: usize,
+    /// Starts either side of the answer, along its least certain direction, from which a
+    /// narrow refinement looks for a better optimum nearby (a corridor's wide first gate can pull
+    /// the refinement a few decimetres along it) [-]. 0: no search.
+    pub slide_steps: usize,
+    /// Spacing of those starts, and the narrow refinement's first gate [m].
+    pub slide_step_m: f64,
 }
 
 impl Default for DecisionParams {
     fn default() -> Self {
         Self {
             scored: 400,
+            rescued: 16,
             refined: 16,
             min_coarse_share: 0.3,
             distinct_m: 0.5,
@@ -87,6 +98,8 @@ impl Default for DecisionParams {
             max_position_std_m: 0.05,
             max_heading_std_deg: 0.5,
             alternatives: 3,
+            slide_steps: 3,
+            slide_step_m: 0.2,
         }
     }
 }
@@ -95,6 +108,7 @@ impl DecisionParams {
     /// Checks every value's range.
     pub fn validate(&self) -> Result<(), crate::ParamError> {
         check_range("decision.scored", self.scored as f64, 0.5, 1e7)?;
+        check_closed("decision.rescued", self.rescued as f64, 0.0, 1e7)?;
         check_range("decision.refined", self.refined as f64, 0.5, 1e4)?;
         check_closed("decision.min_coarse_share", self.min_coarse_share, 0.0, 1.0)?;
         check_range("decision.distinct_m", self.distinct_m, 0.0, 100.0)?;
@@ -121,7 +135,9 @@ impl DecisionParams {
             0.0,
             180.0,
         )?;
-        check_closed("decision.alternatives", self.alternatives as f64, 0.0, 1e4)
+        check_closed("decision.alternatives", self.alternatives as f64, 0.0, 1e4)?;
+        check_closed("decision.slide_steps", self.slide_steps as f64, 0.0, 100.0)?;
+        check_range("decision.slide_step_m", self.slide_step_m, 0.0, 10.0)
     }
 
     fn distinct(&self, p: &Pose2, q: &Pose2) -> bool {
@@ -258,26 +274,50 @@ pub(crate) fn shortlist(
     };
     // Hypotheses come strongest votes first; `keep_distinct`'s stable sort keeps that order
     // among equals.
+    let test = |a_from_b: &Pose2| {
+        let check = check_consistency_within(
+            a,
+            b,
+            a_from_b,
+            &params.consistency,
+            coarse,
+            params.consistency.coarse_max_violation_ratio,
+        )?;
+        Some(Candidate {
+            a_from_b: *a_from_b,
+            coarse_rank: evidence_m(&check, COARSE_CONTRADICTION_WEIGHT),
+        })
+    };
+    let align = RefineParams {
+        max_iterations: RESCUE_ITERATIONS,
+        initial_gate_m: RESCUE_INITIAL_GATE_M,
+        final_gate_m: RESCUE_FINAL_GATE_M,
+        max_points: params.refine.max_points.min(RESCUE_POINTS),
+        ..params.refine.clone()
+    };
+    let top_votes = hypotheses.first().map_or(0.0, |h| h.votes);
     let scored: Vec<Candidate> = hypotheses
         .par_iter()
         .take(d.scored)
-        .filter_map(|h| {
-            let check = check_consistency_within(
-                a,
-                b,
-                &h.a_from_b,
-                &params.consistency,
-                coarse,
-                params.consistency.coarse_max_violation_ratio,
-            )?;
-            Some(Candidate {
-                a_from_b: h.a_from_b,
-                coarse_rank: evidence_m(&check, COARSE_CONTRADICTION_WEIGHT),
+        .enumerate()
+        .filter_map(|(i, h)| {
+            test(&h.a_from_b).or_else(|| {
+                (i < d.rescued && h.votes >= RESCUE_VOTE_SHARE * top_votes)
+                    .then(|| test(&refine(a, b, &h.a_from_b, &align).a_from_b))?
             })
         })
         .collect();
     keep_distinct(scored, d)
 }
+
+/// Iterations and points per scan of the brief alignment of a hypothesis that failed the coarse
+/// test.
+const RESCUE_ITERATIONS: usize = 10;
+/// Only a hypothesis with this share of the strongest one's votes is rescued [-].
+const RESCUE_VOTE_SHARE: f64 = 0.6;
+const RESCUE_INITIAL_GATE_M: f64 = 1.0;
+const RESCUE_FINAL_GATE_M: f64 = 0.2;
+const RESCUE_POINTS: usize = 150;
 
 /// The strongest distinct candidates by coarse rank, at most `refined`, each with at least
 /// `min_coarse_share` of the strongest one's rank.
@@ -428,6 +468,9 @@ pub(crate) fn judge(
     } else {
         Status::Ambiguous
     };
+    // 4. The status is judged; the pose may still sit in a neighbouring optimum along a
+    //    corridor.
+    let best = slide(a, b, best, &quick, params, strict);
     let mut covariance = [[0.0; 3]; 3];
     for (i, row) in covariance.iter_mut().enumerate() {
         for (j, v) in row.iter_mut().enumerate() {
@@ -520,6 +563,95 @@ impl Refined {
     }
 }
 
+/// The slide search: narrow refinements started `slide_step_m`, 2·`slide_step_m`, … either
+/// side of `best` along its covariance's major axis, each quick; the one with the most evidence,
+/// refined in full with the narrow gate, replaces `best` when it has more evidence than `best`.
+///
+/// Why: the refinement's first gate is wide (0.6 m) so that a hypothesis a cell or a degree off
+/// converges; along a corridor that same gate can pull it into an optimum 0.2 m down the
+/// corridor, with less agreeing surface than the truth and a larger residual. Started within
+/// 0.2 m of the truth with a 0.2 m gate it converges to the truth.
+fn slide(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    best: Refined,
+    quick: &RefineParams,
+    params: &RegisterParams,
+    strict: Strictness,
+) -> Refined {
+    let d = &params.decision;
+    if d.slide_steps == 0 {
+        return best;
+    }
+    let eigen = best
+        .covariance
+        .fixed_view::<2, 2>(0, 0)
+        .into_owned()
+        .symmetric_eigen();
+    let major = if eigen.eigenvalues[0] >= eigen.eigenvalues[1] {
+        0
+    } else {
+        1
+    };
+    let axis = eigen.eigenvectors.column(major).into_owned();
+    if !axis.iter().all(|v| v.is_finite()) {
+        return best;
+    }
+    let gate = d.slide_step_m.max(params.refine.final_gate_m);
+    let narrow_quick = RefineParams {
+        initial_gate_m: gate,
+        max_points: quick.max_points.min(SLIDE_POINTS),
+        ..quick.clone()
+    };
+    let evidence = |r: &Refined| evidence_m(&r.check, CONTRADICTION_WEIGHT);
+    let found = (1..=d.slide_steps)
+        .flat_map(|k| [k as f64, -(k as f64)])
+        .collect::<Vec<f64>>()
+        .par_iter()
+        .map(|&k| {
+            let shift = axis * (k * d.slide_step_m);
+            let start = Pose2::new(
+                best.a_from_b.x + shift.x,
+                best.a_from_b.y + shift.y,
+                best.a_from_b.theta,
+            );
+            let r = refine(a, b, &start, &narrow_quick);
+            // Back where it started from: nothing new to test.
+            let (dt, dr) = r.a_from_b.distance_to(&best.a_from_b);
+            if dt < SLIDE_SAME_M && dr < SLIDE_SAME_DEG.to_radians() {
+                return None;
+            }
+            let check = check_consistency(a, b, &r.a_from_b, &params.consistency, strict);
+            Some(Refined {
+                a_from_b: r.a_from_b,
+                check,
+                covariance: r.covariance,
+                iterations: r.iterations,
+            })
+        })
+        .flatten()
+        .max_by(|x, y| evidence(x).total_cmp(&evidence(y)));
+    let Some(found) = found.filter(|f| evidence(f) > evidence(&best)) else {
+        return best;
+    };
+    let narrow = RefineParams {
+        initial_gate_m: gate,
+        ..params.refine.clone()
+    };
+    let full = refine_one(a, b, &found.a_from_b, &narrow, params, strict);
+    if evidence(&full) > evidence(&best) {
+        full
+    } else {
+        best
+    }
+}
+
+/// Points per scan of the slide search's quick refinements [-].
+const SLIDE_POINTS: usize = 250;
+/// A slide start that converges this close to the answer found nothing new [m], [deg].
+const SLIDE_SAME_M: f64 = 0.02;
+const SLIDE_SAME_DEG: f64 = 0.2;
+
 fn refine_one(
     a: &PreparedScan,
     b: &PreparedScan,
@@ -610,5 +742,44 @@ mod tests {
         assert_eq!(kept, [10.0, 9.0, 3.1]);
         let two = DecisionParams { refined: 2, ..d };
         assert_eq!(keep_distinct(scored, &two).len(), 2);
+    }
+
+    #[test]
+    fn a_strong_hypothesis_half_a_metre_off_is_aligned_and_shortlisted() {
+        use crate::register::prepare;
+        use crate::scan::Mount;
+        use crate::sim::{simulate_scan, SensorModel, WorldKind};
+        use rand::SeedableRng;
+        let scenario = WorldKind::Office.scenario();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let model = SensorModel::utm30lx();
+        let (world_from_a, world_from_b) = (scenario.sensors[0].1, scenario.sensors[1].1);
+        let scan_a = simulate_scan(&scenario.world, &world_from_a, &model, &[], &mut rng);
+        let scan_b = simulate_scan(&scenario.world, &world_from_b, &model, &[], &mut rng);
+        let params = RegisterParams::default();
+        let a = prepare(&scan_a, &Mount::LEVEL, &params);
+        let b = prepare(&scan_b, &Mount::LEVEL, &params);
+        let truth = world_from_a.inverse() * world_from_b;
+        // The truth moved 0.54 m and turned 1°, as a vote peak between two ridges can be.
+        let off = truth * Pose2::new(-0.5, 0.2, 1f64.to_radians());
+        let hypotheses = [Hypothesis {
+            a_from_b: off,
+            votes: 10.0,
+        }];
+        let near_truth = |c: &[Candidate]| {
+            c.iter().any(|c| {
+                let (dt, dr) = c.a_from_b.distance_to(&truth);
+                dt < 0.1 && dr < 0.5f64.to_radians()
+            })
+        };
+        let mut without = params.clone();
+        without.decision.rescued = 0;
+        let plain = shortlist(&a, &b, &hypotheses, &without);
+        assert!(
+            plain.is_empty(),
+            "the offset pose passes the coarse test: {plain:?}"
+        );
+        let rescued = shortlist(&a, &b, &hypotheses, &params);
+        assert!(near_truth(&rescued), "{rescued:?} vs {truth:?}");
     }
 }
