@@ -19,7 +19,7 @@ use super::site::{SensorSpec, Site, SiteParams};
 use super::MergedMap;
 use crate::geometry::{unit, Point, Pose2};
 use crate::scan::{Mount, Scan};
-use crate::sim::{Circle, People, Scenario, SensorModel, World};
+use crate::sim::{Circle, People, Scenario, SensorModel, Trace, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -161,17 +161,21 @@ pub fn simulate_mounted_scan(
             let horizontal = (c * c * cos_phi * cos_phi + s * s).sqrt();
             let bearing = s.atan2(c * cos_phi);
             let direction = unit(world_from_sensor.theta + bearing);
-            let wall = world
-                .cast_with(&origin, &direction, model.max_range_m * horizontal, people)
-                .map(|r_h| r_h / horizontal);
             let drop = c * sin_phi;
             let floor = match mount.height_m {
                 Some(h) if drop > 0.0 => Some(h / drop),
                 _ => None,
             };
-            let d = match (wall, floor) {
-                (Some(w), Some(f)) => Some(w.min(f)),
-                (w, f) => w.or(f.filter(|&f| f <= model.max_range_m)),
+            // Ranges along the beam; the world is traced horizontally.
+            let d = match world.trace(&origin, &direction, model.max_range_m * horizontal, people) {
+                Trace::Hit(r_h) => {
+                    let wall = r_h / horizontal;
+                    Some(floor.map_or(wall, |f| wall.min(f)))
+                }
+                // An unknown cell of a map grid: nothing is seen beyond it, so only a floor
+                // before it returns (not one behind it, through space nobody mapped).
+                Trace::Blocked(r_h) => floor.filter(|&f| f * horizontal < r_h),
+                Trace::Clear => floor.filter(|&f| f <= model.max_range_m),
             };
             match d {
                 Some(d) if u >= model.dropout_probability => d + model.sigma_at(d) * n,
@@ -205,4 +209,41 @@ pub fn placement_errors(
                 .map(|estimate| estimate.distance_to(&(ref_from_world * *truth)))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{Cell, OccupancyGrid};
+
+    #[test]
+    fn a_tilted_beam_into_unmapped_space_returns_no_floor_beyond_it() {
+        // A 10 m × 1 m strip of 0.25 m cells: mapped free for the first 2 m, unknown after.
+        let (cols, rows) = (40, 4);
+        let cells = (0..rows)
+            .flat_map(|_| (0..cols).map(|c| if c < 8 { Cell::Free } else { Cell::Unknown }))
+            .collect();
+        let grid = OccupancyGrid::new(cols, rows, 0.25, Pose2::IDENTITY, cells).unwrap();
+        let world = World::from_grid(grid);
+        let model = SensorModel {
+            dropout_probability: 0.0,
+            ..SensorModel::utm30lx()
+        };
+        let at = Pose2::new(0.5, 0.5, 0.0);
+        let forward = model.bearings_rad().len() / 2;
+        let scan_at = |pitch_deg: f64| {
+            let mount = Mount {
+                height_m: Some(1.0),
+                pitch_rad: pitch_deg.to_radians(),
+            };
+            let mut rng = ChaCha8Rng::seed_from_u64(1);
+            simulate_mounted_scan(&world, &at, &mount, &model, &[], &mut rng).ranges_m()[forward]
+        };
+        // Pitched 5°, the forward beam would meet the floor 11.4 m out, behind 1.5 m of mapped
+        // space and then unmapped space: no return (it was a floor hit at 11.4 m before).
+        assert!(scan_at(5.0).is_nan(), "{}", scan_at(5.0));
+        // Pitched 45°, it meets the floor 1 m out, inside the mapped free space.
+        let d = scan_at(45.0);
+        assert!((d - 2f64.sqrt()).abs() < 0.1, "{d}");
+    }
 }

@@ -31,6 +31,7 @@ pub use map_server::{MapMetadata, MapMode};
 pub use pgm::{parse_pgm, Pgm, PgmError};
 pub use placement::{place_wall_sensor, random_people, People, PlacementParams};
 pub use sensor::{mounted_scan_overlap, scan_overlap, simulate_scan, SensorModel};
+pub(crate) use world::Trace;
 pub use world::{Circle, Wall, World};
 pub use worlds::{Scenario, WorldKind};
 
