@@ -24,9 +24,11 @@
 //!    SE(2) least squares), starting from the poses composed along the tree.
 //! 7. The free-space check of the map ([`verify`](super::verify)): every pair of placed sensors,
 //!    matched or not, at the relative pose the map gives it. Where some sensors' walls land in
-//!    space others saw as empty, the tree link between the most such conflicts is cut, with the
-//!    kept loops across the same split, and steps 4–7 run again without them (at most
-//!    `map.verify.max_rounds` times). A wrong pair that no loop can refute is caught here.
+//!    space others saw as empty, the tree link with the most such conflicts per pair that
+//!    confirms it is cut, with the kept loops across the same split, and steps 4–7 run again
+//!    without them (at most `map.verify.max_rounds` times; when the rounds run out with
+//!    conflicts left, the sensors beyond the last cuts are not placed). A wrong pair that no
+//!    loop can refute is caught here.
 //! 8. A leaf its own pairs contradict is not placed (automatic tree only): a sensor held by one
 //!    kept pair, with no loop through it, while another matched pair of it was dropped for
 //!    placing it elsewhere.
