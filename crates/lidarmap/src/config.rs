@@ -118,7 +118,7 @@ pub const COMMENTS: &[(&str, &str)] = &[
     ("decision.scored", "Hypotheses tested for consistency, strongest votes first [-]."),
     (
         "decision.rescued",
-        "Of those, the strongest this many that fail the coarse test are aligned briefly (a few ICP steps) and tested again: a vote peak can sit half a metre from the pose it stands for [-].",
+        "Of those, the strongest this many that fail the coarse test, each with at least 60 % of the strongest one's votes, are aligned briefly (a few ICP steps) and tested again: a vote peak can sit half a metre from the pose it stands for [-].",
     ),
     ("decision.refined", "Distinct consistent hypotheses refined, at most [-] …"),
     ("decision.min_coarse_share", "… each with at least this share of the strongest one's coarse evidence (surface agreeing minus 3x surface contradicting, at the coarse tolerances) [-]."),

@@ -442,14 +442,9 @@ fn unplace_beyond(
              rounds of cutting ran out), and its place was not re-tried"
         ));
     }
-    let kept_inside = plan
-        .keep
-        .iter()
-        .filter(|&&k| reached[graph.edges[k].from] && reached[graph.edges[k].to])
-        .count();
     plan.keep
         .retain(|&k| reached[graph.edges[k].from] && reached[graph.edges[k].to]);
-    optimized.edges_used = kept_inside;
+    optimized.edges_used = plan.keep.len();
 }
 
 /// Step 8: the placed leaves whose own pairs contradict their place, as (leaf, its lone kept

@@ -3,7 +3,8 @@
 //! 1. **Shortlist.** The strongest hypotheses by votes are tested for free-space consistency
 //!    (§3.5) with a tolerance fit for an unrefined pose and ranked by the surface that agrees
 //!    minus the surface that contradicts; the first few *distinct* survivors (more than
-//!    `distinct_m` or `distinct_deg` apart) go on. The paper's MATCH (eq. 14) is computed for
+//!    `distinct_m` or `distinct_deg` apart) go on. One of the strongest that fails is aligned
+//!    briefly and tested again (a vote peak can sit half a metre from its pose). The paper's MATCH (eq. 14) is computed for
 //!    the poses that are refined and reported with the result, but does not rank: it rewards
 //!    aligned segments wherever they are, and ranks wall-rich wrong poses too high at low
 //!    overlap.
@@ -17,6 +18,9 @@
 //!    - `ambiguous` when it is good but a distinct alternative is about as good (symmetric
 //!      corridors, repeated rooms) or its pose is not determined along some direction;
 //!    - `no_match` when nothing is consistent and supported enough.
+//! 4. **Slide search.** Narrow refinements from starts either side of the answer along its least
+//!    certain direction; a pose with more evidence replaces it (the status stands: it was judged
+//!    on the answer). Along a corridor the refinement's wide first gate can settle 0.2 m off.
 //!
 //! A wrong `matched` is the worst outcome — a wrong map that looks right — so every doubt goes
 //! to `ambiguous` or `no_match`.
@@ -40,9 +44,10 @@ use serde::{Deserialize, Serialize};
 pub struct DecisionParams {
     /// Hypotheses tested for consistency, strongest votes first [-].
     pub scored: usize,
-    /// Of those, the strongest this many that fail the coarse test are aligned briefly (a few
-    /// ICP steps) and tested again: a vote peak can sit half a metre from the pose it stands
-    /// for, far enough to put walls in the other sensor's free space [-].
+    /// Of those, the strongest this many that fail the coarse test, each with at least 60 % of
+    /// the strongest one's votes, are aligned briefly (a few ICP steps) and tested again: a vote
+    /// peak can sit half a metre from the pose it stands for, far enough to put walls in the
+    /// other sensor's free space [-].
     pub rescued: usize,
     /// Distinct consistent hypotheses refined, at most [-] …
     pub refined: usize,

@@ -11,16 +11,7 @@ use std::path::{Path, PathBuf};
 /// Bearing tolerance [rad].
 const TOL_RAD: f64 = 1e-9;
 
-/// The shared evaluation data (`/work/shared/data`), or `None` with a message when absent.
-fn data_dir() -> Option<PathBuf> {
-    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"));
-    if dir.is_dir() {
-        Some(dir.to_path_buf())
-    } else {
-        eprintln!("skipped: no evaluation data at {}", dir.display());
-        None
-    }
-}
+use crate::data_dir;
 
 /// A log of the shared data, e.g. `carmen-intel/intel-corrected.log.gz`.
 fn log(name: &str) -> Option<PathBuf> {

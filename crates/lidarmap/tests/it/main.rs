@@ -11,3 +11,15 @@ mod pose_graph;
 mod recordings;
 mod register;
 mod sim;
+
+/// The shared evaluation data (`../shared/data` beside the repository), or `None` with a
+/// message when absent (a user's clone has none): the tests that read it skip.
+fn data_dir() -> Option<std::path::PathBuf> {
+    let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"));
+    if dir.is_dir() {
+        Some(dir.to_path_buf())
+    } else {
+        eprintln!("skipped: no evaluation data at {}", dir.display());
+        None
+    }
+}

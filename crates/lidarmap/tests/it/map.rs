@@ -433,6 +433,34 @@ fn a_sensor_placed_by_one_wrong_pair_is_cut_off_by_the_free_space_check() {
 }
 
 #[test]
+fn when_the_rounds_of_cutting_run_out_what_lies_beyond_the_last_cuts_is_not_placed() {
+    // The wrong west – north pair of the test above, with no round of cutting allowed: the
+    // check still finds the conflict, and north is left unplaced instead of 3 m off.
+    let (sim, prepared, registrations) = office();
+    let west_north = Pose2::new(3.0, 0.0, 90f64.to_radians());
+    let doctored = with_wrong_pairs(registrations, 1, &[((0, 1), west_north)]);
+    let mut site = sim.site.clone();
+    site.params.map.verify.max_rounds = 0;
+    let result = assemble(&site, &sim.scans, prepared, &doctored, &site.params).unwrap();
+    let north = &result.map.placements[1];
+    assert_eq!(north.world_from_sensor, None, "{}", explain(&result));
+    let note = north.note.as_deref().unwrap_or("");
+    assert!(note.contains("rounds of cutting ran out"), "{note}");
+    let pair = result
+        .pairs
+        .iter()
+        .find(|p| (p.a.as_str(), p.b.as_str()) == ("west", "north"))
+        .unwrap();
+    let PairUse::Dropped(why) = &pair.use_ else {
+        panic!("{}", explain(&result))
+    };
+    assert!(why.starts_with("cut by the free-space check"), "{why}");
+    // The other three stand, at the truth.
+    let bad = misplaced(&result, sim);
+    assert_eq!(bad.len(), 1, "{bad:#?}");
+}
+
+#[test]
 fn a_leaf_whose_own_pairs_disagree_is_not_placed() {
     // North keeps two matched pairs, both wrong and by different amounts (west – north 1 m and
     // 10° off, north – east 2 m and −15° off); north – south did not match. The loop check keeps

@@ -242,3 +242,38 @@ fn fused_scans_with_walking_people_recover_the_pose() {
         dr.to_degrees()
     );
 }
+
+#[test]
+fn the_slide_search_finds_the_truth_a_corridor_pulled_the_refinement_from() {
+    // Sensors 4 and 5 of the simulated 20-sensor site in the real yujin-office map (the map
+    // bench's, seed 1): without the search the refinement settles 0.21 m along their corridor.
+    use lidarmap::eval::{map_sites, MapSiteParams};
+    let Some(data) = crate::data_dir() else {
+        return;
+    };
+    let p = MapSiteParams {
+        worlds: vec!["yujin-office".into()],
+        sizes: vec![20],
+        ..MapSiteParams::default()
+    };
+    let Some(site) = map_sites(Some(&data), &p).into_iter().next() else {
+        eprintln!("skipped: no yujin-office map in {}", data.display());
+        return;
+    };
+    let sim = &site.sim;
+    let params = RegisterParams::default();
+    let scan = |i: usize| prepare(&sim.scans[i], &sim.site.sensors[i].mount(), &params);
+    let (a, b) = (scan(4), scan(5));
+    let truth = sim.world_from_sensor[4].inverse() * sim.world_from_sensor[5];
+    let error = |params: &RegisterParams| {
+        let r = register(&a, &b, params).unwrap();
+        assert_eq!(r.status, Status::Matched);
+        r.a_from_b.unwrap().distance_to(&truth).0
+    };
+    let mut without = params.clone();
+    without.decision.slide_steps = 0;
+    let slid = error(&without);
+    assert!(slid > 0.15, "{slid}");
+    let found = error(&params);
+    assert!(found < POSITION_TOL_M, "{found}");
+}

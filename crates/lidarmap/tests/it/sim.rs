@@ -3,7 +3,7 @@
 //! that folder is absent).
 
 use std::f64::consts::{FRAC_PI_2, PI};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use lidarmap::geometry::{unit, Point, Pose2, Vector};
 use lidarmap::sim::{
@@ -22,16 +22,7 @@ fn rng() -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(SEED)
 }
 
-/// The shared real-data folder, or `None` (the test prints why and skips).
-fn data_dir() -> Option<PathBuf> {
-    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"));
-    if dir.is_dir() {
-        Some(dir.to_path_buf())
-    } else {
-        eprintln!("skipping: {} not found", dir.display());
-        None
-    }
-}
+use crate::data_dir;
 
 /// The 10 × 7 m box of the hand-computed casts: walls at x = 0, x = 10, y = 0, y = 7.
 fn box_world() -> World {
