@@ -51,6 +51,7 @@ use super::pose_graph::{
     PoseGraphError,
 };
 use super::site::{Site, SiteParams};
+use super::tree::RootedForest;
 use super::verify::{cuts, Verifier, VerifyParams};
 use super::{MergedMap, Placement, SensorCloud};
 use crate::geometry::{Point, Pose2};
@@ -407,25 +408,10 @@ fn unplace_beyond(
     plan.keep.retain(|k| !is_cut(k));
     plan.tree.retain(|k| !is_cut(k));
     // The sensors still reached from the reference over the remaining tree.
-    let mut reached = vec![false; n];
-    reached[site.reference] = true;
-    let mut stack = vec![site.reference];
-    while let Some(i) = stack.pop() {
-        for &k in &plan.tree {
-            let e = &graph.edges[k];
-            let other = if e.from == i {
-                e.to
-            } else if e.to == i {
-                e.from
-            } else {
-                continue;
-            };
-            if !reached[other] {
-                reached[other] = true;
-                stack.push(other);
-            }
-        }
-    }
+    let forest = RootedForest::new(n, &graph.edges, &plan.tree, site.reference);
+    let reached: Vec<bool> = (0..n)
+        .map(|i| forest.connected(site.reference, i))
+        .collect();
     for (k, why) in cuts {
         report.edge_use[*k] = EdgeUse::Dropped {
             reason: format!("{why} (the last round of the check: not re-tried)"),

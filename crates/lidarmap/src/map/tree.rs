@@ -156,10 +156,15 @@ impl RootedForest {
         }
     }
 
+    /// True when `a` and `b` hang in one tree.
+    pub fn connected(&self, a: usize, b: usize) -> bool {
+        self.root_of[a] == self.root_of[b]
+    }
+
     /// The forest path from `a` to `b` as (node left, edge index) steps; `None` when they lie in
     /// different trees.
     pub fn path(&self, a: usize, b: usize) -> Option<Vec<(usize, usize)>> {
-        if self.root_of[a] != self.root_of[b] {
+        if !self.connected(a, b) {
             return None;
         }
         let (mut x, mut y) = (a, b);

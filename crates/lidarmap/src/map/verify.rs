@@ -280,16 +280,18 @@ pub(super) fn cuts(
     };
     let mut keep = keep.to_vec();
     // Every open conflict with the tree edges between its two sensors.
+    // The tree edges between two sensors; `None` when they are not on one tree.
+    let between = |a: usize, b: usize| -> Option<Vec<usize>> {
+        Some(forest.path(a, b)?.into_iter().map(|(_, k)| k).collect())
+    };
     let mut open: Vec<(Conflict, Vec<usize>)> = conflicts
         .iter()
-        .filter_map(|c| {
-            let path = forest.path(c.a, c.b)?;
-            Some((*c, path.into_iter().map(|(_, k)| k).collect()))
-        })
+        .filter_map(|c| Some((*c, between(c.a, c.b)?)))
         .collect();
+    // Every pair that confirms its map pose with the tree edges between its two sensors.
     let mut held: Vec<Vec<usize>> = confirms
         .iter()
-        .filter_map(|&(a, b)| Some(forest.path(a, b)?.into_iter().map(|(_, k)| k).collect()))
+        .filter_map(|&(a, b)| between(a, b))
         .collect();
     let mut cuts = Vec::new();
     loop {

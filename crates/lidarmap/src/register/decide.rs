@@ -32,7 +32,7 @@ use crate::register::consistency::{
 };
 use crate::register::hypotheses::Hypothesis;
 use crate::register::prepared::PreparedScan;
-use crate::register::refine::{refine, RefineParams};
+use crate::register::refine::{refine, RefineParams, Refinement};
 use crate::register::score::{match_score, ScoreScratch};
 use crate::register::RegisterParams;
 use rayon::prelude::*;
@@ -277,8 +277,6 @@ pub(crate) fn shortlist(
         free_margin_m: params.consistency.coarse_free_margin_m,
         max_points: params.consistency.coarse_points,
     };
-    // Hypotheses come strongest votes first; `keep_distinct`'s stable sort keeps that order
-    // among equals.
     let test = |a_from_b: &Pose2| {
         let check = check_consistency_within(
             a,
@@ -301,6 +299,8 @@ pub(crate) fn shortlist(
         ..params.refine.clone()
     };
     let top_votes = hypotheses.first().map_or(0.0, |h| h.votes);
+    // Hypotheses come strongest votes first; `keep_distinct`'s stable sort keeps that order
+    // among equals.
     let scored: Vec<Candidate> = hypotheses
         .par_iter()
         .take(d.scored)
@@ -610,10 +610,9 @@ fn slide(
     };
     let evidence = |r: &Refined| evidence_m(&r.check, CONTRADICTION_WEIGHT);
     let found = (1..=d.slide_steps)
-        .flat_map(|k| [k as f64, -(k as f64)])
-        .collect::<Vec<f64>>()
-        .par_iter()
-        .map(|&k| {
+        .into_par_iter()
+        .flat_map_iter(|k| [k as f64, -(k as f64)])
+        .map(|k| {
             let shift = axis * (k * d.slide_step_m);
             let start = Pose2::new(
                 best.a_from_b.x + shift.x,
@@ -626,13 +625,7 @@ fn slide(
             if dt < SLIDE_SAME_M && dr < SLIDE_SAME_DEG.to_radians() {
                 return None;
             }
-            let check = check_consistency(a, b, &r.a_from_b, &params.consistency, strict);
-            Some(Refined {
-                a_from_b: r.a_from_b,
-                check,
-                covariance: r.covariance,
-                iterations: r.iterations,
-            })
+            Some(tested(a, b, r, params, strict))
         })
         .flatten()
         .max_by(|x, y| evidence(x).total_cmp(&evidence(y)));
@@ -665,11 +658,20 @@ fn refine_one(
     params: &RegisterParams,
     strict: Strictness,
 ) -> Refined {
-    let r = refine(a, b, start, refine_params);
-    let check = check_consistency(a, b, &r.a_from_b, &params.consistency, strict);
+    tested(a, b, refine(a, b, start, refine_params), params, strict)
+}
+
+/// A refinement with its strict test.
+fn tested(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    r: Refinement,
+    params: &RegisterParams,
+    strict: Strictness,
+) -> Refined {
     Refined {
         a_from_b: r.a_from_b,
-        check,
+        check: check_consistency(a, b, &r.a_from_b, &params.consistency, strict),
         covariance: r.covariance,
         iterations: r.iterations,
     }

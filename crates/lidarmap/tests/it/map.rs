@@ -334,6 +334,34 @@ fn with_wrong_pairs(
     doctored
 }
 
+/// The office site assembled from `registrations`, its parameters changed by `tweak` first.
+fn assemble_office(
+    registrations: &[lidarmap::map::PairRegistration],
+    tweak: impl FnOnce(&mut Site),
+) -> MapResult {
+    let (sim, prepared, _) = office();
+    let mut site = sim.site.clone();
+    tweak(&mut site);
+    assemble(&site, &sim.scans, prepared, registrations, &site.params).unwrap()
+}
+
+/// How the map used the pair of the sensors named `a` and `b`.
+fn use_of<'a>(result: &'a MapResult, a: &str, b: &str) -> &'a PairUse {
+    &result
+        .pairs
+        .iter()
+        .find(|p| (p.a.as_str(), p.b.as_str()) == (a, b))
+        .unwrap_or_else(|| panic!("no pair {a} – {b}"))
+        .use_
+}
+
+/// The office's pairs with north held by west – north alone, and that one wrong: 3 m off and
+/// turned 90°.
+fn north_held_by_one_wrong_pair() -> Vec<lidarmap::map::PairRegistration> {
+    let west_north = Pose2::new(3.0, 0.0, 90f64.to_radians());
+    with_wrong_pairs(&office().2, 1, &[((0, 1), west_north)])
+}
+
 #[test]
 fn wrong_pair_in_an_explicit_tree_is_dropped_by_the_loop_check_not_used() {
     let (sim, prepared, registrations) = office();
@@ -356,13 +384,8 @@ fn wrong_pair_in_an_explicit_tree_is_dropped_by_the_loop_check_not_used() {
     let truth = west_north.registration.a_from_b.unwrap();
     west_north.registration.a_from_b = Some(truth * Pose2::new(1.0, 0.0, 10f64.to_radians()));
     let result = assemble(&site, &sim.scans, prepared, &doctored, &site.params).unwrap();
-    let pair = result
-        .pairs
-        .iter()
-        .find(|p| (p.a.as_str(), p.b.as_str()) == ("west", "north"))
-        .unwrap();
     assert!(
-        matches!(pair.use_, PairUse::Dropped(_)),
+        matches!(use_of(&result, "west", "north"), PairUse::Dropped(_)),
         "{}",
         explain(&result)
     );
@@ -397,17 +420,10 @@ fn a_sensor_placed_by_one_wrong_pair_is_cut_off_by_the_free_space_check() {
     // North keeps one matched pair only, west – north, and that one is wrong: 3 m off and
     // turned 90°. No loop can refute it; the walls it puts north's scan on lie where west, east
     // and south saw free space.
-    let (sim, prepared, registrations) = office();
-    let west_north = Pose2::new(3.0, 0.0, 90f64.to_radians());
-    let doctored = with_wrong_pairs(registrations, 1, &[((0, 1), west_north)]);
-    let site = &sim.site;
-    let result = assemble(site, &sim.scans, prepared, &doctored, &site.params).unwrap();
-    let pair = result
-        .pairs
-        .iter()
-        .find(|p| (p.a.as_str(), p.b.as_str()) == ("west", "north"))
-        .unwrap();
-    let PairUse::Dropped(why) = &pair.use_ else {
+    let sim = &office().0;
+    let doctored = north_held_by_one_wrong_pair();
+    let result = assemble_office(&doctored, |_| {});
+    let PairUse::Dropped(why) = use_of(&result, "west", "north") else {
         panic!("{}", explain(&result))
     };
     assert!(why.starts_with("cut by the free-space check"), "{why}");
@@ -418,16 +434,7 @@ fn a_sensor_placed_by_one_wrong_pair_is_cut_off_by_the_free_space_check() {
     assert_eq!(bad.len(), 1, "{bad:#?}");
     assert!(bad[0].starts_with("north: not placed"), "{bad:#?}");
     // Without the check the wrong pair places north, 3 m off.
-    let mut unchecked = site.clone();
-    unchecked.params.map.verify.enabled = false;
-    let result = assemble(
-        &unchecked,
-        &sim.scans,
-        prepared,
-        &doctored,
-        &unchecked.params,
-    )
-    .unwrap();
+    let result = assemble_office(&doctored, |site| site.params.map.verify.enabled = false);
     let north = placement_errors(&result.map, result.reference, &sim.world_from_sensor)[1];
     assert!(north.is_some_and(|(dt, _)| dt > 2.0), "{north:?}");
 }
@@ -436,22 +443,15 @@ fn a_sensor_placed_by_one_wrong_pair_is_cut_off_by_the_free_space_check() {
 fn when_the_rounds_of_cutting_run_out_what_lies_beyond_the_last_cuts_is_not_placed() {
     // The wrong west – north pair of the test above, with no round of cutting allowed: the
     // check still finds the conflict, and north is left unplaced instead of 3 m off.
-    let (sim, prepared, registrations) = office();
-    let west_north = Pose2::new(3.0, 0.0, 90f64.to_radians());
-    let doctored = with_wrong_pairs(registrations, 1, &[((0, 1), west_north)]);
-    let mut site = sim.site.clone();
-    site.params.map.verify.max_rounds = 0;
-    let result = assemble(&site, &sim.scans, prepared, &doctored, &site.params).unwrap();
+    let sim = &office().0;
+    let result = assemble_office(&north_held_by_one_wrong_pair(), |site| {
+        site.params.map.verify.max_rounds = 0
+    });
     let north = &result.map.placements[1];
     assert_eq!(north.world_from_sensor, None, "{}", explain(&result));
     let note = north.note.as_deref().unwrap_or("");
     assert!(note.contains("rounds of cutting ran out"), "{note}");
-    let pair = result
-        .pairs
-        .iter()
-        .find(|p| (p.a.as_str(), p.b.as_str()) == ("west", "north"))
-        .unwrap();
-    let PairUse::Dropped(why) = &pair.use_ else {
+    let PairUse::Dropped(why) = use_of(&result, "west", "north") else {
         panic!("{}", explain(&result))
     };
     assert!(why.starts_with("cut by the free-space check"), "{why}");
@@ -466,13 +466,12 @@ fn a_leaf_whose_own_pairs_disagree_is_not_placed() {
     // 10° off, north – east 2 m and −15° off); north – south did not match. The loop check keeps
     // one of the two and drops the other; the free-space check is off, so only the rule that a
     // leaf its own pairs contradict stays unplaced keeps north from a wrong place.
-    let (sim, prepared, registrations) = office();
+    let (sim, _, registrations) = office();
     let west_north = ((0, 1), Pose2::new(1.0, 0.0, 10f64.to_radians()));
     let north_east = ((1, 2), Pose2::new(2.0, 0.5, -15f64.to_radians()));
     let doctored = with_wrong_pairs(registrations, 1, &[west_north, north_east]);
-    let mut site = sim.site.clone();
-    site.params.map.verify.enabled = false;
-    let result = assemble(&site, &sim.scans, prepared, &doctored, &site.params).unwrap();
+    let unchecked = |site: &mut Site| site.params.map.verify.enabled = false;
+    let result = assemble_office(&doctored, unchecked);
     let north = &result.map.placements[1];
     assert_eq!(north.world_from_sensor, None, "{}", explain(&result));
     let note = north.note.as_deref().unwrap_or("");
@@ -497,7 +496,7 @@ fn a_leaf_whose_own_pairs_disagree_is_not_placed() {
     // With nothing against it (north – east did not match either) the one wrong pair does place
     // north, warned as unverified: no evidence in the pairs says otherwise.
     let alone = with_wrong_pairs(registrations, 1, &[west_north]);
-    let result = assemble(&site, &sim.scans, prepared, &alone, &site.params).unwrap();
+    let result = assemble_office(&alone, unchecked);
     let north = placement_errors(&result.map, result.reference, &sim.world_from_sensor)[1];
     assert!(north.is_some_and(|(dt, _)| dt > 0.5), "{north:?}");
     let note = result.map.placements[1].note.as_deref().unwrap_or("");
@@ -512,13 +511,11 @@ fn a_reference_held_by_one_contradicted_pair_is_warned_about() {
     // The reference, west, keeps two matched pairs, both wrong by different amounts; west – south
     // did not match. One of the two is kept, the other dropped: west stays the world frame, but
     // everything else now rests on one pair that west's other pair contradicts.
-    let (sim, prepared, registrations) = office();
+    let registrations = &office().2;
     let west_north = ((0, 1), Pose2::new(1.0, 0.0, 10f64.to_radians()));
     let west_east = ((0, 2), Pose2::new(2.0, 0.5, -15f64.to_radians()));
     let doctored = with_wrong_pairs(registrations, 0, &[west_north, west_east]);
-    let mut site = sim.site.clone();
-    site.params.map.verify.enabled = false;
-    let result = assemble(&site, &sim.scans, prepared, &doctored, &site.params).unwrap();
+    let result = assemble_office(&doctored, |site| site.params.map.verify.enabled = false);
     assert!(result.map.placements[0].world_from_sensor.is_some());
     let warning = result
         .warnings
