@@ -6,10 +6,12 @@ use anyhow::bail;
 use anyhow::Context;
 use lidarmap::eval::{
     carmen_pairs, evaluate, map_sites, map_sites_markdown, run_map_site, sim_pairs, AccuracyTable,
-    EvalPair, MapSiteParams, Outcome, SimPairParams, Tolerances, PLACED_TOL_DEG, PLACED_TOL_M,
+    Band, EvalPair, MapSiteParams, Outcome, SimPairParams, Tolerances, PLACED_TOL_DEG,
+    PLACED_TOL_M,
 };
-use lidarmap::map::SiteParams;
-use lidarmap::register::Status;
+use lidarmap::io::{to_csv_string, write_atomic};
+use lidarmap::map::{SensorSpec, Site, SiteParams};
+use lidarmap::register::{RegisterParams, Status};
 use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -50,9 +52,15 @@ pub struct Common {
     /// the times are those of one registration.
     #[arg(long, value_name = "N")]
     pub threads: Option<NonZeroUsize>,
-    /// Also list every false `matched` pair.
+    /// Also list every pair, each with its number, false `matched` ones marked.
     #[arg(long)]
     pub verbose: bool,
+    /// Write every pair the report counts against the registration (a false `matched`, or a
+    /// pair that overlaps and is not correct) into this folder: `pair-NNN/a.csv`, `b.csv` and a
+    /// `site.toml` with the mountings, plus `pairs.md` listing each with its truth. Files are
+    /// replaced atomically.
+    #[arg(long, value_name = "DIR")]
+    pub export: Option<PathBuf>,
 }
 
 /// Arguments of `bench accuracy`.
@@ -267,28 +275,32 @@ fn report(
         evaluate(p, &params);
     }
     let all: Vec<Outcome> = pairs.iter().map(|p| evaluate(p, &params)).collect();
+    let elapsed_s = started.elapsed().as_secs_f64();
+    if let Some(dir) = &common.export {
+        export(dir, pairs, &all, &tolerances, &params)?;
+    }
     // The periodic corridor is ambiguous by design: it is judged on its own (never a false
-    // match), not counted in the bands' correct rates.
-    let (designed, outcomes): (Vec<Outcome>, Vec<Outcome>) = all
-        .into_iter()
-        .partition(|o| o.source == DESIGNED_AMBIGUOUS);
+    // match), not counted in the bands' correct rates. Pairs keep their number in the report
+    // (their order) for the verbose list and the export.
+    let (designed, counted): (Vec<usize>, Vec<usize>) =
+        (0..all.len()).partition(|&i| all[i].source == DESIGNED_AMBIGUOUS);
+    let outcomes: Vec<Outcome> = counted.iter().map(|&i| all[i].clone()).collect();
     let table = AccuracyTable::new(&outcomes, tolerances);
     println!("## {title}\n");
     println!(
-        "{} pairs from {} sources, seed {}, {} threads, {:.1} s\n",
+        "{} pairs from {} sources, seed {}, {} threads, {elapsed_s:.1} s\n",
         outcomes.len(),
         sources(&outcomes).len() + usize::from(!designed.is_empty()),
         common.seed,
         rayon::current_num_threads(),
-        started.elapsed().as_secs_f64()
     );
     print!("{}", table.to_markdown());
     println!();
     if !designed.is_empty() {
-        let count = |s: Status| designed.iter().filter(|o| o.status == s).count();
+        let count = |s: Status| designed.iter().filter(|&&i| all[i].status == s).count();
         let wrong = designed
             .iter()
-            .filter(|o| is_false_match(o, &tolerances))
+            .filter(|&&i| is_false_match(&all[i], &tolerances))
             .count();
         println!(
             "Periodic corridor (ambiguous by design, not in the table): {} pairs: {} ambiguous, {} no_match, {} matched ({} of them false).\n",
@@ -312,9 +324,10 @@ fn report(
     }
     if common.verbose {
         println!();
-        println!("| source | overlap | status | error m | error ° | score | truth score | implied overlap | doubt |");
-        println!("|---|---:|---|---:|---:|---:|---:|---:|---|");
-        for o in outcomes.iter().chain(&designed) {
+        println!("| # | source | overlap | status | error m | error ° | score | truth score | implied overlap | doubt |");
+        println!("|---:|---|---:|---|---:|---:|---:|---:|---:|---|");
+        for &i in counted.iter().chain(&designed) {
+            let o = &all[i];
             let (dt, dr) = o.error.unwrap_or((f64::NAN, f64::NAN));
             let flag = if is_false_match(o, &tolerances) {
                 " **false**"
@@ -322,7 +335,7 @@ fn report(
                 ""
             };
             println!(
-                "| {} | {:.2} | {}{flag} | {dt:.3} | {:.2} | {:.3} | {:.3} | {:.3} | {:?} |",
+                "| {i} | {} | {:.2} | {}{flag} | {dt:.3} | {:.2} | {:.3} | {:.3} | {:.3} | {:?} |",
                 o.source,
                 o.overlap,
                 o.status,
@@ -334,6 +347,99 @@ fn report(
             );
         }
     }
+    Ok(())
+}
+
+/// True when the report counts the outcome against the registration: a false `matched`, or a
+/// pair that overlaps (and is not ambiguous by design) without a correct `matched`.
+fn counts_against(o: &Outcome, t: &Tolerances) -> bool {
+    let correct = o.status == Status::Matched
+        && o.error
+            .is_some_and(|(dt, dr)| dt <= t.correct_m && dr.to_degrees() <= t.correct_deg);
+    is_false_match(o, t)
+        || (o.source != DESIGNED_AMBIGUOUS && Band::of(o.overlap) != Band::None && !correct)
+}
+
+/// `--export DIR`: each pair the report counts against the registration as two CSV scans and a
+/// site file (with the mountings and any configuration overrides), and `pairs.md` listing them
+/// with their truth, so `lidarmap register` or `lidarmap map` can rerun any of them.
+fn export(
+    dir: &Path,
+    pairs: &[EvalPair],
+    outcomes: &[Outcome],
+    tolerances: &Tolerances,
+    params: &RegisterParams,
+) -> anyhow::Result<()> {
+    let mut list = String::from(
+        "# Pairs counted against the registration\n\n\
+         `truth`: B's pose in A's frame. Rerun one with `lidarmap register pair-NNN/a.csv \
+         pair-NNN/b.csv` (level sensors, default configuration) or `lidarmap map \
+         pair-NNN/site.toml -o OUT` (any mounting, the report's configuration).\n\n\
+         | # | source | overlap | status | error m | error ° | truth x m | truth y m | truth θ ° | mounts |\n\
+         |---:|---|---:|---|---:|---:|---:|---:|---:|---|\n",
+    );
+    let mut written = 0;
+    for (i, (pair, o)) in pairs.iter().zip(outcomes).enumerate() {
+        if !counts_against(o, tolerances) {
+            continue;
+        }
+        let sub = dir.join(format!("pair-{i:03}"));
+        std::fs::create_dir_all(&sub).with_context(|| format!("creating {}", sub.display()))?;
+        let truth = &pair.a_from_b;
+        for (file, scan) in [("a.csv", &pair.a), ("b.csv", &pair.b)] {
+            let header = format!(
+                "# lidarmap bench export, pair {i} ({}, overlap {:.3}): B's true pose in A's frame x = {} m, y = {} m, theta = {} deg\n",
+                pair.source,
+                pair.overlap,
+                truth.x,
+                truth.y,
+                truth.theta.to_degrees()
+            );
+            write_atomic(&sub.join(file), (header + &to_csv_string(scan)).as_bytes())?;
+        }
+        let mut sensors = Vec::new();
+        for (name, mount) in [("A", &pair.mounts.0), ("B", &pair.mounts.1)] {
+            sensors.push(SensorSpec {
+                height_m: mount.height_m,
+                pitch_rad: mount.pitch_rad,
+                ..SensorSpec::level(name, sub.join(format!("{}.csv", name.to_lowercase())))
+            });
+        }
+        let site = Site {
+            sensors,
+            reference: 0,
+            pairs: Vec::new(),
+            params: SiteParams {
+                register: params.clone(),
+                ..SiteParams::default()
+            },
+        };
+        write_atomic(&sub.join("site.toml"), site.to_toml(&sub).as_bytes())?;
+        let (dt, dr) = o.error.unwrap_or((f64::NAN, f64::NAN));
+        let mounts = if pair.mounts.0.height_m.is_some() || pair.mounts.1.height_m.is_some() {
+            "tilted"
+        } else {
+            "level"
+        };
+        list.push_str(&format!(
+            "| {i} | {} | {:.3} | {}{} | {dt:.3} | {:.2} | {:.4} | {:.4} | {:.3} | {mounts} |\n",
+            pair.source,
+            pair.overlap,
+            o.status,
+            if is_false_match(o, tolerances) {
+                " (false)"
+            } else {
+                ""
+            },
+            dr.to_degrees(),
+            truth.x,
+            truth.y,
+            truth.theta.to_degrees()
+        ));
+        written += 1;
+    }
+    write_atomic(&dir.join("pairs.md"), list.as_bytes())?;
+    eprintln!("exported {written} pairs to {}", dir.display());
     Ok(())
 }
 

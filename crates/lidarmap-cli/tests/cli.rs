@@ -131,6 +131,85 @@ fn register_json_recovers_the_simulated_pose() {
 }
 
 #[test]
+fn bench_export_writes_the_pairs_counted_against_and_each_reruns_to_its_listed_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let (empty, out) = (dir.path().join("no-data"), dir.path().join("export"));
+    std::fs::create_dir(&empty).unwrap();
+    // Every answer undetermined, so every overlapping pair is `ambiguous` with a pose: counted
+    // against the registration, exported, and rerun below.
+    let config = dir.path().join("strict.toml");
+    std::fs::write(&config, "[decision]\nmax_position_std_m = 0.0001\n").unwrap();
+    let o = lidarmap(&[
+        "bench",
+        "accuracy",
+        "--data",
+        path_str(&empty),
+        "--placements",
+        "3",
+        "--per-band",
+        "1",
+        "--config",
+        path_str(&config),
+        "--export",
+        path_str(&out),
+    ]);
+    assert!(o.status.success(), "stderr: {}", stderr(&o));
+    let listing = std::fs::read_to_string(out.join("pairs.md")).unwrap();
+    // | # | source | overlap | status | error m | error ° | truth x | truth y | truth θ | mounts |
+    let rows: Vec<Vec<String>> = listing
+        .lines()
+        .filter(|l| l.starts_with("| ") && l[2..].starts_with(|c: char| c.is_ascii_digit()))
+        .map(|l| l.split('|').map(|c| c.trim().to_string()).collect())
+        .collect();
+    assert!(rows.len() >= 5, "{listing}");
+    for row in &rows {
+        assert!(
+            ["ambiguous", "no_match"].contains(&row[4].as_str()),
+            "{listing}"
+        );
+        assert!(
+            row[3].parse::<f64>().unwrap() > 0.0,
+            "zero overlap is not counted against"
+        );
+    }
+    for row in rows.iter().filter(|r| r[4] == "ambiguous").take(3) {
+        let sub = out.join(format!("pair-{:03}", row[1].parse::<usize>().unwrap()));
+        let site = std::fs::read_to_string(sub.join("site.toml")).unwrap();
+        assert!(site.contains("max_position_std_m = 0.0001"), "{site}");
+        let o = lidarmap(&[
+            "register",
+            path_str(&sub.join("a.csv")),
+            path_str(&sub.join("b.csv")),
+            "--config",
+            path_str(&config),
+            "--json",
+        ]);
+        assert!(o.status.success(), "stderr: {}", stderr(&o));
+        let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
+        assert_eq!(v["status"], "ambiguous");
+        let pose = |x: &Value, y: &Value, t: f64| {
+            Pose2::new(x.as_f64().unwrap(), y.as_f64().unwrap(), t.to_radians())
+        };
+        let got = pose(
+            &v["pose"]["x"],
+            &v["pose"]["y"],
+            v["pose"]["theta_deg"].as_f64().unwrap(),
+        );
+        let num = |k: usize| row[k].parse::<f64>().unwrap();
+        let truth = Pose2::new(num(7), num(8), num(9).to_radians());
+        let (dt, dr) = got.distance_to(&truth);
+        // The listing rounds the truth to 0.1 mm and 0.001°, the errors to 1 mm and 0.01°.
+        assert!((dt - num(5)).abs() < 2e-3, "{dt} against {}", row[5]);
+        assert!(
+            (dr.to_degrees() - num(6)).abs() < 0.02,
+            "{} against {}",
+            dr.to_degrees(),
+            row[6]
+        );
+    }
+}
+
+#[test]
 fn register_summary_is_human_readable() {
     let dir = tempfile::tempdir().unwrap();
     let (a, b, _) = room_pair(dir.path());
