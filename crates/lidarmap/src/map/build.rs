@@ -31,7 +31,9 @@
 //!    loop can refute is caught here.
 //! 8. A leaf its own pairs contradict is not placed (automatic tree only): a sensor held by one
 //!    kept pair, with no loop through it, while another matched pair of it was dropped for
-//!    placing it elsewhere.
+//!    placing it elsewhere (a pair the free-space check cut does not count: it was shown wrong).
+//!    When that leaf is the reference, which cannot be left out, steps 4–8 run again with its
+//!    kept pair set aside, and the map that more pairs of placed sensors confirm is kept.
 //! 9. Placements with their covariance and note; a sensor the kept edges do not connect to the
 //!    reference is not placed, and its note says why (no pair matched, every pair dropped, or
 //!    linked only to sensors that are themselves cut off). Each placed sensor's cloud: its
@@ -287,11 +289,72 @@ pub fn assemble(
             },
         });
     }
-    let root = site.reference;
     // 3. Edges from the matched pairs, weighted by their support.
     let graph = Graph::new(n, registrations, params.map.min_score);
     let mut verifier = Verifier::new(prepared, &params.register, &params.map.verify);
-    let mut cut: Vec<(usize, String)> = Vec::new();
+    // 4.–8., and again the other way when the reference's pairs disagree.
+    let outcome = place(
+        site,
+        &graph,
+        registrations,
+        &mut verifier,
+        params,
+        Vec::new(),
+    )?;
+    let (outcome, reference_note) =
+        reconsider_reference(site, &graph, registrations, &mut verifier, params, outcome)?;
+    let Outcome {
+        report,
+        plan,
+        optimized,
+        ..
+    } = outcome;
+    // 9. Placements, pair uses, clouds and warnings.
+    let mut warnings: Vec<String> = reference_note
+        .into_iter()
+        .chain(isolated_reference(site, &graph, &report, &plan))
+        .collect();
+    let placements = placements(site, &graph, &report, &plan, &optimized, &mut warnings);
+    let pairs = pair_reports(site, registrations, &graph, &report, &plan, &placements);
+    let clouds = clouds(site, scans, &placements, &params.register);
+    warn_about(&pairs, &optimized, params, &mut warnings);
+    let placed = placements
+        .iter()
+        .filter(|p| p.world_from_sensor.is_some())
+        .count();
+    Ok(MapResult {
+        map: MergedMap { placements, clouds },
+        reference: site.reference,
+        pairs,
+        warnings,
+        chi2: (
+            optimized.final_chi2,
+            3 * (optimized.edges_used + 1).saturating_sub(placed),
+        ),
+    })
+}
+
+/// Steps 4–8 for one set of edges excluded from the start.
+struct Outcome {
+    report: CycleReport,
+    plan: Plan,
+    optimized: Optimized,
+    /// When the reference's only kept pair is contested by another matched pair of it: that
+    /// kept edge and the warning.
+    reference_doubt: Option<(usize, String)>,
+}
+
+/// Steps 4–8 of the module docs, with `cut` excluded from the start.
+fn place(
+    site: &Site,
+    graph: &Graph,
+    registrations: &[PairRegistration],
+    verifier: &mut Verifier,
+    params: &SiteParams,
+    mut cut: Vec<(usize, String)>,
+) -> Result<Outcome, BuildError> {
+    let n = site.sensors.len();
+    let root = site.reference;
     let mut round = 0;
     let (mut report, mut plan, mut optimized) = loop {
         // 4. Check every loop (the vote at each sensor, then the cycles); drop what breaks them.
@@ -300,7 +363,7 @@ pub fn assemble(
         let plan = if site.pairs.is_empty() {
             Plan::automatic(&report)
         } else {
-            Plan::explicit(site, &graph, registrations, &report)
+            Plan::explicit(site, graph, registrations, &report)
         };
         // 6. Optimise every pose reached from the reference over the kept edges.
         let initial = initial_poses(n, &graph.edges, &plan.tree, root);
@@ -317,7 +380,7 @@ pub fn assemble(
         if !params.map.verify.enabled {
             break (report, plan, optimized);
         }
-        let cuts = cuts_for_conflicts(site, &graph, &plan, &mut verifier, &optimized);
+        let cuts = cuts_for_conflicts(site, graph, &plan, verifier, &optimized);
         if cuts.is_empty() {
             break (report, plan, optimized);
         }
@@ -331,7 +394,7 @@ pub fn assemble(
                 &mut report,
                 &mut plan,
                 &mut optimized,
-                &graph,
+                graph,
                 round,
             );
             break (report, plan, optimized);
@@ -344,13 +407,17 @@ pub fn assemble(
     //    The reference is the world frame and stays; the warning says what rests on its pair.
     let mut reference_doubt = None;
     if site.pairs.is_empty() {
-        for (leaf, k, why) in contested_leaves(site, &graph, &report, &optimized) {
+        for (leaf, k, why) in contested_leaves(site, graph, &report, &optimized, &cut) {
             let other = &site.sensors[graph.other(k, leaf)].name;
             if leaf == root {
-                reference_doubt = Some(format!(
-                    "the reference {}'s only kept pair ({other}) is {why}: every other sensor's \
-                     place rests on that one pair; check it, or make another sensor the reference",
-                    site.sensors[root].name
+                reference_doubt = Some((
+                    k,
+                    format!(
+                        "the reference {}'s only kept pair ({other}) is {why}: every other \
+                         sensor's place rests on that one pair; check it, or make another sensor \
+                         the reference",
+                        site.sensors[root].name
+                    ),
                 ));
                 continue;
             }
@@ -367,29 +434,70 @@ pub fn assemble(
             };
         }
     }
-    // 9. Placements, pair uses, clouds and warnings.
-    let mut warnings: Vec<String> = reference_doubt
-        .into_iter()
-        .chain(isolated_reference(site, &graph, &report, &plan))
-        .collect();
-    let placements = placements(site, &graph, &report, &plan, &optimized, &mut warnings);
-    let pairs = pair_reports(site, registrations, &graph, &report, &plan, &placements);
-    let clouds = clouds(site, scans, &placements, &params.register);
-    warn_about(&pairs, &optimized, params, &mut warnings);
-    let placed = placements
-        .iter()
-        .filter(|p| p.world_from_sensor.is_some())
-        .count();
-    Ok(MapResult {
-        map: MergedMap { placements, clouds },
-        reference: root,
-        pairs,
-        warnings,
-        chi2: (
-            optimized.final_chi2,
-            3 * (optimized.edges_used + 1).saturating_sub(placed),
-        ),
+    Ok(Outcome {
+        report,
+        plan,
+        optimized,
+        reference_doubt,
     })
+}
+
+/// When the reference's only kept pair is contested by another matched pair of it, which of the
+/// two the map follows decides where every other sensor is, and nothing in the pairs says which
+/// is right (no loop goes through the reference). So the map is built the other way too, that
+/// pair set aside, and the one more pairs of placed sensors confirm at their map poses is kept,
+/// provided it places as many sensors. Returns the outcome kept and the warning about the
+/// reference. (On the demo's floor with tilted sensors, seed 9, the more trusted of the
+/// reference's two pairs was 90° off and every other sensor came out 2.7–24 m off.)
+fn reconsider_reference(
+    site: &Site,
+    graph: &Graph,
+    registrations: &[PairRegistration],
+    verifier: &mut Verifier,
+    params: &SiteParams,
+    outcome: Outcome,
+) -> Result<(Outcome, Option<String>), BuildError> {
+    let Some((k, note)) = outcome.reference_doubt.clone() else {
+        return Ok((outcome, None));
+    };
+    if !params.map.verify.enabled {
+        return Ok((outcome, Some(note)));
+    }
+    let root = site.reference;
+    let name = |i: usize| site.sensors[i].name.as_str();
+    let why = format!(
+        "the reference {}'s pairs disagree, and the map without this one is confirmed by more \
+         pairs of placed sensors",
+        name(root)
+    );
+    let (this, _) = map_evidence(verifier, &outcome.optimized);
+    let other = place(site, graph, registrations, verifier, params, vec![(k, why)])?;
+    let (that, _) = map_evidence(verifier, &other.optimized);
+    let placed = |o: &Outcome| o.optimized.world_from_sensor.iter().flatten().count();
+    if placed(&other) < placed(&outcome) || that <= this {
+        return Ok((outcome, Some(note)));
+    }
+    let followed = other
+        .plan
+        .keep
+        .iter()
+        .find(|&&j| graph.edges[j].from == root || graph.edges[j].to == root)
+        .map_or("its other pairs", |&j| name(graph.other(j, root)));
+    let note = format!(
+        "the reference {}'s matched pairs disagree on where the rest is: the map follows {followed} \
+         ({that} pairs of placed sensors confirm their map poses) rather than {} ({this}); check \
+         it, or make another sensor the reference",
+        name(root),
+        name(graph.other(k, root)),
+    );
+    Ok((other, Some(note)))
+}
+
+/// How well a map holds together: the pairs of placed sensors that confirm their map poses, and
+/// those that contradict each other.
+fn map_evidence(verifier: &mut Verifier, optimized: &Optimized) -> (usize, usize) {
+    let (conflicts, confirms) = verifier.test_all(&optimized.world_from_sensor);
+    (confirms.len(), conflicts.len())
 }
 
 /// The last round of step 7: the cut edges are dropped and every sensor they separate from the
@@ -445,10 +553,15 @@ fn contested_leaves(
     graph: &Graph,
     report: &CycleReport,
     optimized: &Optimized,
+    cut: &[(usize, String)],
 ) -> Vec<(usize, usize, String)> {
     let name = |i: usize| site.sensors[i].name.as_str();
     let kept = |k: &usize| report.kept.contains(k);
-    let dropped = |k: &usize| matches!(report.edge_use[*k], EdgeUse::Dropped { .. });
+    // A pair cut by the free-space check (or set aside from the start) was taken out on other
+    // evidence: it says nothing against where the leaf's kept pair puts it.
+    let dropped = |k: &usize| {
+        matches!(report.edge_use[*k], EdgeUse::Dropped { .. }) && cut.iter().all(|(j, _)| j != k)
+    };
     (0..site.sensors.len())
         .filter(|&i| optimized.world_from_sensor[i].is_some())
         .filter_map(|i| {
