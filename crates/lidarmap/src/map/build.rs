@@ -31,8 +31,7 @@
 //!    loop can refute is caught here.
 //! 8. A leaf its own pairs contradict is not placed (automatic tree only): a sensor held by one
 //!    kept pair, with no loop through it, while another matched pair of it was dropped for
-//!    placing it elsewhere (a pair the free-space check cut does not count: it was shown wrong).
-//!    When that leaf is the reference, which cannot be left out, steps 4–8 run again with its
+//!    placing it elsewhere. When that leaf is the reference, which cannot be left out, steps 4–8 run again with its
 //!    kept pair set aside, and the map that more pairs of placed sensors confirm is kept.
 //! 9. Placements with their covariance and note; a sensor the kept edges do not connect to the
 //!    reference is not placed, and its note says why (no pair matched, every pair dropped, or
@@ -355,6 +354,7 @@ fn place(
 ) -> Result<Outcome, BuildError> {
     let n = site.sensors.len();
     let root = site.reference;
+    let set_aside: Vec<usize> = cut.iter().map(|(k, _)| *k).collect();
     let mut round = 0;
     let (mut report, mut plan, mut optimized) = loop {
         // 4. Check every loop (the vote at each sensor, then the cycles); drop what breaks them.
@@ -407,7 +407,7 @@ fn place(
     //    The reference is the world frame and stays; the warning says what rests on its pair.
     let mut reference_doubt = None;
     if site.pairs.is_empty() {
-        for (leaf, k, why) in contested_leaves(site, graph, &report, &optimized, &cut) {
+        for (leaf, k, why) in contested_leaves(site, graph, &report, &optimized, &set_aside) {
             let other = &site.sensors[graph.other(k, leaf)].name;
             if leaf == root {
                 reference_doubt = Some((
@@ -553,14 +553,15 @@ fn contested_leaves(
     graph: &Graph,
     report: &CycleReport,
     optimized: &Optimized,
-    cut: &[(usize, String)],
+    set_aside: &[usize],
 ) -> Vec<(usize, usize, String)> {
     let name = |i: usize| site.sensors[i].name.as_str();
     let kept = |k: &usize| report.kept.contains(k);
-    // A pair cut by the free-space check (or set aside from the start) was taken out on other
-    // evidence: it says nothing against where the leaf's kept pair puts it.
+    // A pair set aside from the start (the reference's other way, see `reconsider_reference`)
+    // is the alternative being tried, not evidence against it. A pair the free-space check cut
+    // still counts: the cut takes every kept pair across a split, right ones too.
     let dropped = |k: &usize| {
-        matches!(report.edge_use[*k], EdgeUse::Dropped { .. }) && cut.iter().all(|(j, _)| j != k)
+        matches!(report.edge_use[*k], EdgeUse::Dropped { .. }) && !set_aside.contains(k)
     };
     (0..site.sensors.len())
         .filter(|&i| optimized.world_from_sensor[i].is_some())

@@ -529,41 +529,6 @@ fn a_reference_held_by_one_contradicted_pair_is_warned_about() {
 }
 
 #[test]
-fn a_pair_the_free_space_check_cut_says_nothing_against_the_pair_left() {
-    // West, the reference, has two matched pairs: west – north, wrong (1.5 m and 90° off) and
-    // the more trusted, and west – east, right. West – south and north – east did not match, so
-    // the only loop, west – north – south – east, has one wrong edge, and the vote at west keeps
-    // the stronger. The free-space check then cuts west – north (north's walls fill west's free
-    // space), and north hangs from south alone: the pair that was cut, shown wrong, must not
-    // count as north's other pair placing it elsewhere.
-    let registrations = &office().2;
-    let mut doctored = registrations.to_vec();
-    for r in &mut doctored {
-        match (r.a, r.b) {
-            (0, 1) => {
-                let off = Pose2::new(1.5, 0.0, std::f64::consts::FRAC_PI_2);
-                r.registration.a_from_b = Some(r.registration.a_from_b.unwrap() * off);
-                r.registration.score = 0.9;
-            }
-            (0, 3) | (1, 2) => {
-                r.registration.status = Status::NoMatch;
-                r.registration.a_from_b = None;
-            }
-            _ => {}
-        }
-    }
-    let result = assemble_office(&doctored, |_| {});
-    let (sim, _, _) = office();
-    let bad = misplaced(&result, sim);
-    assert!(bad.is_empty(), "{bad:#?}\n{}", explain(&result));
-    assert!(
-        matches!(use_of(&result, "west", "north"), PairUse::Dropped(why) if why.starts_with("cut by the free-space check")),
-        "{}",
-        explain(&result)
-    );
-}
-
-#[test]
 fn a_reference_whose_pairs_disagree_follows_the_one_the_map_confirms() {
     // The demo's floor, tilted, seed 9: the reference (corridor-a-east) sees little beyond the
     // floor, and its two matched pairs disagree by 90°. The more trusted one, with corridor-b,
