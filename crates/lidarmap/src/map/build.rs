@@ -31,8 +31,9 @@
 //!    loop can refute is caught here.
 //! 8. A leaf its own pairs contradict is not placed (automatic tree only): a sensor held by one
 //!    kept pair, with no loop through it, while another matched pair of it was dropped for
-//!    placing it elsewhere. When that leaf is the reference, which cannot be left out, steps 4–8 run again with its
-//!    kept pair set aside, and the map that more pairs of placed sensors confirm is kept.
+//!    placing it elsewhere. When that leaf is the reference, which cannot be left out, steps 4–8
+//!    run again with its kept pair set aside, and the map that more pairs of placed sensors
+//!    confirm is kept.
 //! 9. Placements with their covariance and note; a sensor the kept edges do not connect to the
 //!    reference is not placed, and its note says why (no pair matched, every pair dropped, or
 //!    linked only to sensors that are themselves cut off). Each placed sensor's cloud: its
@@ -470,9 +471,9 @@ fn reconsider_reference(
          pairs of placed sensors",
         name(root)
     );
-    let (this, _) = map_evidence(verifier, &outcome.optimized);
+    let this = confirming_pairs(verifier, &outcome.optimized);
     let other = place(site, graph, registrations, verifier, params, vec![(k, why)])?;
-    let (that, _) = map_evidence(verifier, &other.optimized);
+    let that = confirming_pairs(verifier, &other.optimized);
     let placed = |o: &Outcome| o.optimized.world_from_sensor.iter().flatten().count();
     if placed(&other) < placed(&outcome) || that <= this {
         return Ok((outcome, Some(note)));
@@ -493,11 +494,9 @@ fn reconsider_reference(
     Ok((other, Some(note)))
 }
 
-/// How well a map holds together: the pairs of placed sensors that confirm their map poses, and
-/// those that contradict each other.
-fn map_evidence(verifier: &mut Verifier, optimized: &Optimized) -> (usize, usize) {
-    let (conflicts, confirms) = verifier.test_all(&optimized.world_from_sensor);
-    (confirms.len(), conflicts.len())
+/// How well a map holds together: the pairs of placed sensors that confirm their map poses.
+fn confirming_pairs(verifier: &mut Verifier, optimized: &Optimized) -> usize {
+    verifier.test_all(&optimized.world_from_sensor).1.len()
 }
 
 /// The last round of step 7: the cut edges are dropped and every sensor they separate from the
