@@ -353,11 +353,8 @@ fn report(
 /// True when the report counts the outcome against the registration: a false `matched`, or a
 /// pair that overlaps (and is not ambiguous by design) without a correct `matched`.
 fn counts_against(o: &Outcome, t: &Tolerances) -> bool {
-    let correct = o.status == Status::Matched
-        && o.error
-            .is_some_and(|(dt, dr)| dt <= t.correct_m && dr.to_degrees() <= t.correct_deg);
     is_false_match(o, t)
-        || (o.source != DESIGNED_AMBIGUOUS && Band::of(o.overlap) != Band::None && !correct)
+        || (o.source != DESIGNED_AMBIGUOUS && Band::of(o.overlap) != Band::None && !t.correct(o))
 }
 
 /// `--export DIR`: each pair the report counts against the registration as two CSV scans and a
@@ -386,23 +383,25 @@ fn export(
         let sub = dir.join(format!("pair-{i:03}"));
         std::fs::create_dir_all(&sub).with_context(|| format!("creating {}", sub.display()))?;
         let truth = &pair.a_from_b;
-        for (file, scan) in [("a.csv", &pair.a), ("b.csv", &pair.b)] {
-            let header = format!(
-                "# lidarmap bench export, pair {i} ({}, overlap {:.3}): B's true pose in A's frame x = {} m, y = {} m, theta = {} deg\n",
-                pair.source,
-                pair.overlap,
-                truth.x,
-                truth.y,
-                truth.theta.to_degrees()
-            );
-            write_atomic(&sub.join(file), (header + &to_csv_string(scan)).as_bytes())?;
-        }
+        let header = format!(
+            "# lidarmap bench export, pair {i} ({}, overlap {:.3}): B's true pose in A's frame x = {} m, y = {} m, theta = {} deg\n",
+            pair.source,
+            pair.overlap,
+            truth.x,
+            truth.y,
+            truth.theta.to_degrees()
+        );
         let mut sensors = Vec::new();
-        for (name, mount) in [("A", &pair.mounts.0), ("B", &pair.mounts.1)] {
+        for (name, file, scan, mount) in [
+            ("A", "a.csv", &pair.a, &pair.mounts.0),
+            ("B", "b.csv", &pair.b, &pair.mounts.1),
+        ] {
+            let path = sub.join(file);
+            write_atomic(&path, (header.clone() + &to_csv_string(scan)).as_bytes())?;
             sensors.push(SensorSpec {
                 height_m: mount.height_m,
                 pitch_rad: mount.pitch_rad,
-                ..SensorSpec::level(name, sub.join(format!("{}.csv", name.to_lowercase())))
+                ..SensorSpec::level(name, path)
             });
         }
         let site = Site {
@@ -444,9 +443,7 @@ fn export(
 }
 
 fn is_false_match(o: &Outcome, t: &Tolerances) -> bool {
-    o.status == Status::Matched
-        && o.error
-            .is_none_or(|(dt, dr)| dt > t.correct_m || dr.to_degrees() > t.correct_deg)
+    o.status == Status::Matched && !t.correct(o)
 }
 
 fn sources(outcomes: &[Outcome]) -> Vec<String> {

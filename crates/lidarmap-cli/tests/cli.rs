@@ -1,7 +1,7 @@
 //! The `lidarmap` binary end to end: simulated scans on disk, the real process, its streams and
 //! exit status.
 
-use lidarmap::geometry::{angle_diff, Pose2};
+use lidarmap::geometry::Pose2;
 use lidarmap::io::to_csv_string;
 use lidarmap::sim::{simulate_scan, SensorModel, WorldKind};
 use rand::SeedableRng;
@@ -53,6 +53,16 @@ fn room_pair(dir: &Path) -> (PathBuf, PathBuf, Pose2) {
     std::fs::write(&path_a, to_csv_string(&a)).unwrap();
     std::fs::write(&path_b, to_csv_string(&b)).unwrap();
     (path_a, path_b, world_from_a.inverse() * *world_from_b)
+}
+
+/// The `pose` object of `register --json` (x, y [m], theta_deg [deg]).
+fn json_pose(pose: &Value) -> Pose2 {
+    let num = |k: &str| {
+        pose[k]
+            .as_f64()
+            .unwrap_or_else(|| panic!("no pose.{k} in {pose}"))
+    };
+    Pose2::new(num("x"), num("y"), num("theta_deg").to_radians())
 }
 
 /// Asserts a failed run: status 2, nothing on stdout, one `lidarmap: ` line on stderr; returns it.
@@ -119,10 +129,8 @@ fn register_json_recovers_the_simulated_pose() {
     assert!(cov.len() == 3 && cov.iter().all(|r| r.as_array().unwrap().len() == 3));
     assert_eq!(v["status"], "matched", "{out}");
     let pose = &v["pose"];
-    let (x, y) = (pose["x"].as_f64().unwrap(), pose["y"].as_f64().unwrap());
-    let theta = pose["theta_deg"].as_f64().unwrap().to_radians();
-    let dt = ((x - truth.x).powi(2) + (y - truth.y).powi(2)).sqrt();
-    let dr = angle_diff(theta, truth.theta).abs().to_degrees();
+    let (dt, dr) = json_pose(pose).distance_to(&truth);
+    let dr = dr.to_degrees();
     assert!(
         dt < TOL_M && dr < TOL_DEG,
         "pose {pose} vs truth {truth:?}: {dt} m, {dr}°"
@@ -187,14 +195,7 @@ fn bench_export_writes_the_pairs_counted_against_and_each_reruns_to_its_listed_e
         assert!(o.status.success(), "stderr: {}", stderr(&o));
         let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
         assert_eq!(v["status"], "ambiguous");
-        let pose = |x: &Value, y: &Value, t: f64| {
-            Pose2::new(x.as_f64().unwrap(), y.as_f64().unwrap(), t.to_radians())
-        };
-        let got = pose(
-            &v["pose"]["x"],
-            &v["pose"]["y"],
-            v["pose"]["theta_deg"].as_f64().unwrap(),
-        );
+        let got = json_pose(&v["pose"]);
         let num = |k: usize| row[k].parse::<f64>().unwrap();
         let truth = Pose2::new(num(7), num(8), num(9).to_radians());
         let (dt, dr) = got.distance_to(&truth);

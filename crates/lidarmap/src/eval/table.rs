@@ -81,6 +81,13 @@ impl Tolerances {
     fn within(&self, error: (f64, f64), m: f64, deg: f64) -> bool {
         error.0 <= m && error.1.to_degrees() <= deg
     }
+
+    /// True when `o` is a `matched` result within the correct tolerance.
+    pub fn correct(&self, o: &Outcome) -> bool {
+        o.status == Status::Matched
+            && o.error
+                .is_some_and(|e| self.within(e, self.correct_m, self.correct_deg))
+    }
 }
 
 /// One band's row.

@@ -478,12 +478,10 @@ fn reconsider_reference(
     if placed(&other) < placed(&outcome) || that <= this {
         return Ok((outcome, Some(note)));
     }
-    let followed = other
-        .plan
-        .keep
-        .iter()
-        .find(|&&j| graph.edges[j].from == root || graph.edges[j].to == root)
-        .map_or("its other pairs", |&j| name(graph.other(j, root)));
+    let followed = graph
+        .edges_at(root)
+        .find(|j| other.plan.keep.contains(j))
+        .map_or("its other pairs", |j| name(graph.other(j, root)));
     let note = format!(
         "the reference {}'s matched pairs disagree on where the rest is: the map follows {followed} \
          ({that} pairs of placed sensors confirm their map poses) rather than {} ({this}); check \
