@@ -33,7 +33,8 @@
 //!    kept pair, with no loop through it, while another matched pair of it was dropped for
 //!    placing it elsewhere. When that leaf is the reference, which cannot be left out, steps 4–8
 //!    run again with its kept pair set aside, and the map that more pairs of placed sensors
-//!    confirm is kept.
+//!    confirm is kept; when that is the first and no sensor but the kept pair's partner confirms
+//!    the reference where it is, nothing else is placed in the reference's frame.
 //! 9. Placements with their covariance and note; a sensor the kept edges do not connect to the
 //!    reference is not placed, and its note says why (no pair matched, every pair dropped, or
 //!    linked only to sensors that are themselves cut off). Each placed sensor's cloud: its
@@ -476,7 +477,7 @@ fn reconsider_reference(
     let that = confirming_pairs(verifier, &other.optimized);
     let placed = |o: &Outcome| o.optimized.world_from_sensor.iter().flatten().count();
     if placed(&other) < placed(&outcome) || that <= this {
-        return Ok((outcome, Some(note)));
+        return Ok(hold_or_detach(site, graph, verifier, outcome, k, note));
     }
     let followed = graph
         .edges_at(root)
@@ -490,6 +491,81 @@ fn reconsider_reference(
         name(graph.other(k, root)),
     );
     Ok((other, Some(note)))
+}
+
+/// The reference's kept pair `k` stands, its other way having lost. When some other sensor's scan
+/// confirms the reference where that pair puts it (the pair tested at the map pose would pass as
+/// a registration), the map is kept with the warning `note`. When none does, the reference is
+/// held to the rest by that one pair's word against another's: it stays, as the world frame, and
+/// nothing else is placed in its frame, the same as a leaf its own pairs contradict (step 8).
+/// The pairs among the others are left as they were, so the warning about an isolated reference
+/// names the sensor whose frame would place them. (On the demo's floor with tilted sensors, seeds
+/// 8 and 12, both of the reference's pairs were 90° off and 7 and 6 sensors came out 2.7–21 m
+/// off; seed 5's reference, confirmed by a sensor it did not match, keeps its map.)
+fn hold_or_detach(
+    site: &Site,
+    graph: &Graph,
+    verifier: &mut Verifier,
+    mut outcome: Outcome,
+    k: usize,
+    note: String,
+) -> (Outcome, Option<String>) {
+    let root = site.reference;
+    let partner = graph.other(k, root);
+    let confirmed = verifier
+        .test_all(&outcome.optimized.world_from_sensor)
+        .1
+        .iter()
+        .any(|&(a, b)| (a == root || b == root) && a != partner && b != partner);
+    if confirmed {
+        return (outcome, Some(note));
+    }
+    let name = |i: usize| site.sensors[i].name.as_str();
+    let against: Vec<&str> = graph
+        .edges_at(root)
+        .filter(|&j| matches!(outcome.report.edge_use[j], EdgeUse::Dropped { .. }))
+        .map(|j| name(graph.other(j, root)))
+        .collect();
+    let Outcome {
+        report,
+        plan,
+        optimized,
+        ..
+    } = &mut outcome;
+    report.edge_use[k] = EdgeUse::Dropped {
+        reason: format!(
+            "the reference {}'s only kept pair, contradicted by its other matched pairs ({}) and \
+             confirmed by no other sensor's scan",
+            name(root),
+            name_list(&against)
+        ),
+    };
+    report.kept.retain(|&j| j != k);
+    plan.keep.retain(|&j| j != k);
+    plan.tree.retain(|&j| j != k);
+    for i in (0..site.sensors.len()).filter(|&i| i != root) {
+        if optimized.world_from_sensor[i].take().is_some() {
+            plan.unreached[i] = Some(format!(
+                "it would be placed in the reference's frame only through the reference's pair \
+                 with {}, which the reference's other matched pairs ({}) contradict and no other \
+                 sensor's scan confirms",
+                name(partner),
+                name_list(&against)
+            ));
+        }
+        optimized.covariance[i] = None;
+    }
+    optimized.edges_used = 0;
+    optimized.final_chi2 = 0.0;
+    optimized.initial_chi2 = 0.0;
+    let note = format!(
+        "the reference {}'s matched pairs disagree on where the rest is ({} against {}), and no \
+         other sensor's scan confirms either: nothing else is placed in its frame",
+        name(root),
+        name(partner),
+        name_list(&against)
+    );
+    (outcome, Some(note))
 }
 
 /// How well a map holds together: the pairs of placed sensors that confirm their map poses.

@@ -561,6 +561,68 @@ fn a_reference_whose_pairs_disagree_follows_the_one_the_map_confirms() {
     assert!(warning.contains("rather than corridor-b"), "{warning}");
 }
 
+#[test]
+fn a_reference_held_to_the_rest_by_one_unconfirmed_contested_pair_places_nothing_else() {
+    // The demo's floor, tilted, seed 8: the reference's two matched pairs are both 90° off.
+    // Followed, the kept one put every other sensor 2.7–21 m off, and built the other way the
+    // free-space check cuts the other one too. No other sensor's scan confirms the reference
+    // where its kept pair puts it, so nothing else is placed in its frame, and the warning names
+    // the sensor whose frame places the rest.
+    let options = SimulateOptions {
+        tilted: true,
+        seed: 8,
+        ..SimulateOptions::default()
+    };
+    let mut sim = simulate_site(&WorldKind::Floor.scenario(), &options);
+    let result = build(&sim);
+    let placed: Vec<&str> = result
+        .map
+        .placements
+        .iter()
+        .filter(|p| p.world_from_sensor.is_some())
+        .map(|p| p.name.as_str())
+        .collect();
+    assert_eq!(placed, ["corridor-a-east"], "{}", explain(&result));
+    let corridor_b = &result.map.placements[2];
+    let note = corridor_b.note.as_deref().unwrap_or("");
+    assert!(
+        note.contains("only through the reference's pair with corridor-b"),
+        "{note}"
+    );
+    let PairUse::Dropped(why) = use_of(&result, "corridor-a-east", "corridor-b") else {
+        panic!("{}", explain(&result))
+    };
+    assert!(why.contains("confirmed by no other sensor's scan"), "{why}");
+    let suggested = result
+        .warnings
+        .iter()
+        .find_map(|w| w.split("`reference = \"").nth(1)?.split('"').next())
+        .unwrap_or_else(|| panic!("{:#?}", result.warnings));
+    // In the suggested sensor's frame the rest is placed, right; the old reference is then a
+    // leaf its own pairs contradict, and is not.
+    sim.site.reference = sim
+        .site
+        .sensors
+        .iter()
+        .position(|s| s.name == suggested)
+        .unwrap();
+    let result = build(&sim);
+    let errors = placement_errors(&result.map, result.reference, &sim.world_from_sensor);
+    let right = errors
+        .iter()
+        .flatten()
+        .filter(|(dt, dr)| *dt < 0.15 && dr.to_degrees() < 1.0)
+        .count();
+    assert_eq!(
+        right,
+        errors.iter().flatten().count(),
+        "{}",
+        explain(&result)
+    );
+    assert!(right >= 6, "{}", explain(&result));
+    assert!(result.map.placements[0].world_from_sensor.is_none());
+}
+
 /// Issue #3, seen on an earlier design of the simulated floor: two false matches at one sensor (2–4, 2–5, support
 /// 0.18) outvoted its one right match (2–7, 0.24) in the count of broken cycles.
 #[test]
