@@ -137,6 +137,10 @@ pub const COMMENTS: &[(&str, &str)] = &[
         "An alternative counts only when its violation ratio exceeds the best's by at most this [-]: it contradicts the scans no more than the answer does, up to noise and passers-by.",
     ),
     (
+        "decision.doubt_contradiction_weight",
+        "An alternative also makes the result ambiguous when it has ambiguity_ratio of the best one's evidence counted with surface in the other's free space weighted this much instead of 10x: an answer that puts a metre of one scan where the other saw free space is in doubt when a pose that contradicts less explains a fair part as much (most false matches this catches are a room's 180-degree twin) [-].",
+    ),
+    (
         "decision.min_agreeing_m",
         "Least agreeing surface (both scans together) for a match [m].",
     ),

@@ -499,9 +499,9 @@ fn reconsider_reference(
 /// held to the rest by that one pair's word against another's: it stays, as the world frame, and
 /// nothing else is placed in its frame, the same as a leaf its own pairs contradict (step 8).
 /// The pairs among the others are left as they were, so the warning about an isolated reference
-/// names the sensor whose frame would place them. (On the demo's floor with tilted sensors, seeds
-/// 8 and 12, both of the reference's pairs were 90° off and 7 and 6 sensors came out 2.7–21 m
-/// off; seed 5's reference, confirmed by a sensor it did not match, keeps its map.)
+/// names the sensor whose frame would place them. (On the demo's floor with tilted sensors, seed
+/// 12, every pair of the reference was wrong and the 5 others placed came out up to 16.4 m off;
+/// seed 5's reference, confirmed by a sensor it did not match, keeps its map.)
 fn hold_or_detach(
     site: &Site,
     graph: &Graph,

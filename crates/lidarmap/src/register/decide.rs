@@ -65,6 +65,12 @@ pub struct DecisionParams {
     /// An alternative counts only when its violation ratio exceeds the best's by at most this
     /// [-]: it contradicts the scans no more than the answer does, up to noise and passers-by.
     pub violation_slack: f64,
+    /// An alternative also makes the result ambiguous when it has `ambiguity_ratio` of the best
+    /// one's evidence counted with surface in the other's free space weighted this much instead
+    /// of 10×: an answer that puts a metre of one scan where the other saw free space is in
+    /// doubt when a pose that contradicts less explains a fair part as much (most of the false
+    /// matches this catches are a room's 180° twin) [-].
+    pub doubt_contradiction_weight: f64,
     /// Least agreeing surface (both scans together) for a match [m].
     pub min_agreeing_m: f64,
     /// Least support (share of both scans' surface confirmed by the other) for a match [-].
@@ -97,6 +103,7 @@ impl Default for DecisionParams {
             distinct_deg: 5.0,
             ambiguity_ratio: 0.7,
             violation_slack: 0.015,
+            doubt_contradiction_weight: 50.0,
             min_agreeing_m: 4.0,
             min_support: 0.15,
             min_hidden_support: 0.35,
@@ -120,6 +127,12 @@ impl DecisionParams {
         check_range("decision.distinct_deg", self.distinct_deg, 0.0, 180.0)?;
         check_closed("decision.ambiguity_ratio", self.ambiguity_ratio, 0.0, 1.0)?;
         check_closed("decision.violation_slack", self.violation_slack, 0.0, 1.0)?;
+        check_closed(
+            "decision.doubt_contradiction_weight",
+            self.doubt_contradiction_weight,
+            0.0,
+            1e6,
+        )?;
         check_closed("decision.min_agreeing_m", self.min_agreeing_m, 0.0, 1e7)?;
         check_closed("decision.min_support", self.min_support, 0.0, 1.0)?;
         check_closed(
@@ -554,8 +567,11 @@ impl Refined {
     /// 3 of them at zero overlap.)
     fn rivals(&self, best: &Refined, d: &DecisionParams) -> bool {
         self.check.violation_ratio() <= best.check.violation_ratio() + d.violation_slack
-            && evidence_m(&self.check, CONTRADICTION_WEIGHT)
-                >= d.ambiguity_ratio * evidence_m(&best.check, CONTRADICTION_WEIGHT)
+            && [CONTRADICTION_WEIGHT, d.doubt_contradiction_weight]
+                .iter()
+                .any(|&w| {
+                    evidence_m(&self.check, w) >= d.ambiguity_ratio * evidence_m(&best.check, w)
+                })
     }
 
     fn alternative(&self) -> Alternative {
@@ -726,6 +742,24 @@ mod tests {
         assert!(!refined(10.0, 0.3, 0.01).rivals(&best, &d));
         // 0.1 m contradicting: ratio 1.0 %, within the slack of 1.5 %; evidence 9 m.
         assert!(refined(10.0, 0.1, 0.01).rivals(&best, &d));
+    }
+
+    #[test]
+    fn an_answer_that_contradicts_free_space_is_rivalled_by_a_cleaner_pose_explaining_less() {
+        // The simulated office pair #50: the answer, a 180° twin, agrees on 31.5 m and puts
+        // 0.79 m where the other sensor saw free space; the truth agrees on 10.7 m, contradicting
+        // nothing. Evidence at 10×: 23.6 m against 10.7 m, under the ratio; at 50×: −8 m.
+        let d = DecisionParams::default();
+        let twin = refined(31.5, 0.79, 0.01);
+        let truth = refined(10.7, 0.0, 0.01);
+        assert!(truth.rivals(&twin, &d));
+        let plain = DecisionParams {
+            doubt_contradiction_weight: 10.0,
+            ..d.clone()
+        };
+        assert!(!truth.rivals(&twin, &plain));
+        // An answer that contradicts nothing is not doubted for it.
+        assert!(!truth.rivals(&refined(31.5, 0.0, 0.01), &d));
     }
 
     #[test]

@@ -534,13 +534,15 @@ fn a_reference_whose_pairs_disagree_follows_the_one_the_map_confirms() {
     // floor, and its two matched pairs disagree by 90°. The more trusted one, with corridor-b,
     // is wrong, no loop refutes it and no free space contradicts it; followed, every other sensor
     // came out 2.7–24 m off. Built the other way too, the map whose placed sensors more pairs
-    // confirm is the right one.
+    // confirm is the right one. (Since the doubt weight that wrong pair comes out ambiguous; at
+    // the plain weight it is matched, as it was.)
     let options = SimulateOptions {
         tilted: true,
         seed: 9,
         ..SimulateOptions::default()
     };
-    let sim = simulate_site(&WorldKind::Floor.scenario(), &options);
+    let mut sim = simulate_site(&WorldKind::Floor.scenario(), &options);
+    sim.site.params.register.decision.doubt_contradiction_weight = 10.0;
     let result = build(&sim);
     let bad = misplaced(&result, &sim);
     // Tilted views of a corridor pin a pose less well than level ones: 0.15 m here (the level
@@ -563,14 +565,14 @@ fn a_reference_whose_pairs_disagree_follows_the_one_the_map_confirms() {
 
 #[test]
 fn a_reference_held_to_the_rest_by_one_unconfirmed_contested_pair_places_nothing_else() {
-    // The demo's floor, tilted, seed 8: the reference's two matched pairs are both 90° off.
-    // Followed, the kept one put every other sensor 2.7–21 m off, and built the other way the
-    // free-space check cuts the other one too. No other sensor's scan confirms the reference
-    // where its kept pair puts it, so nothing else is placed in its frame, and the warning names
-    // the sensor whose frame places the rest.
+    // The demo's floor, tilted, seed 12: the reference's three matched pairs disagree, the kept
+    // one (with corridor-b) 90° off. Followed, it put the 5 others it placed up to 16.4 m off, and
+    // built the other way the free-space check cuts the others too. No other sensor's scan
+    // confirms the reference where its kept pair puts it, so nothing else is placed in its
+    // frame, and the warning names the sensor whose frame places the rest.
     let options = SimulateOptions {
         tilted: true,
-        seed: 8,
+        seed: 12,
         ..SimulateOptions::default()
     };
     let mut sim = simulate_site(&WorldKind::Floor.scenario(), &options);
@@ -619,7 +621,7 @@ fn a_reference_held_to_the_rest_by_one_unconfirmed_contested_pair_places_nothing
         "{}",
         explain(&result)
     );
-    assert!(right >= 6, "{}", explain(&result));
+    assert!(right >= 5, "{}", explain(&result));
     assert!(result.map.placements[0].world_from_sensor.is_none());
 }
 
