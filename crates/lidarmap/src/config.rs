@@ -155,6 +155,10 @@ pub const COMMENTS: &[(&str, &str)] = &[
         "Starts either side of the answer, along its least certain direction, from which a narrow refinement looks for a better optimum nearby (a corridor's wide first gate can pull the refinement a few decimetres along it) [-]. 0: no search.",
     ),
     ("decision.slide_step_m", "Spacing of those starts, and the narrow refinement's first gate [m]."),
+    (
+        "decision.scan_reach_m",
+        "Where the answer's position is at least twice as uncertain along one direction as across it (a corridor), the evidence is sampled every 2 cm up to this far either side along it and the best sample refined with a 5 cm gate: a true pose's basin there can be too narrow for the slide search [m]. 0: no scan.",
+    ),
     ("decision.alternatives", "Alternatives reported [-]."),
 ];
 

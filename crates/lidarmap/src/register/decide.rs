@@ -90,6 +90,11 @@ pub struct DecisionParams {
     pub slide_steps: usize,
     /// Spacing of those starts, and the narrow refinement's first gate [m].
     pub slide_step_m: f64,
+    /// Where the answer's position is at least twice as uncertain along one direction as across
+    /// it (a corridor), the evidence is sampled every 2 cm up to this far either side along it
+    /// and the best sample refined with a 5 cm gate: a true pose's basin there can be too narrow
+    /// for the slide search [m]. 0: no scan.
+    pub scan_reach_m: f64,
 }
 
 impl Default for DecisionParams {
@@ -112,6 +117,7 @@ impl Default for DecisionParams {
             alternatives: 3,
             slide_steps: 3,
             slide_step_m: 0.2,
+            scan_reach_m: 0.4,
         }
     }
 }
@@ -155,7 +161,8 @@ impl DecisionParams {
         )?;
         check_closed("decision.alternatives", self.alternatives as f64, 0.0, 1e4)?;
         check_closed("decision.slide_steps", self.slide_steps as f64, 0.0, 100.0)?;
-        check_range("decision.slide_step_m", self.slide_step_m, 0.0, 10.0)
+        check_range("decision.slide_step_m", self.slide_step_m, 0.0, 10.0)?;
+        check_closed("decision.scan_reach_m", self.scan_reach_m, 0.0, 10.0)
     }
 
     fn distinct(&self, p: &Pose2, q: &Pose2) -> bool {
@@ -414,10 +421,7 @@ pub(crate) fn judge(
         .map(|c| refine_one(a, b, &c.a_from_b, &quick, params, strict))
         .collect();
     // Most evidence first; refinement may bring two candidates to one pose: keep the better.
-    refined.sort_by(|x, y| {
-        evidence_m(&y.check, CONTRADICTION_WEIGHT)
-            .total_cmp(&evidence_m(&x.check, CONTRADICTION_WEIGHT))
-    });
+    refined.sort_by(|x, y| y.evidence().total_cmp(&x.evidence()));
     let mut distinct: Vec<Refined> = Vec::new();
     for r in refined {
         if distinct
@@ -489,6 +493,7 @@ pub(crate) fn judge(
     // 4. The status is judged; the pose may still sit in a neighbouring optimum along a
     //    corridor.
     let best = slide(a, b, best, &quick, params, strict);
+    let best = scan_weak_axis(a, b, best, params, strict);
     let mut covariance = [[0.0; 3]; 3];
     for (i, row) in covariance.iter_mut().enumerate() {
         for (j, v) in row.iter_mut().enumerate() {
@@ -574,6 +579,46 @@ impl Refined {
                 })
     }
 
+    /// The evidence for its pose at the plain contradiction weight [m].
+    fn evidence(&self) -> f64 {
+        evidence_m(&self.check, CONTRADICTION_WEIGHT)
+    }
+
+    /// The direction its position is least certain along (unit) and how many times larger the
+    /// position deviation is along it than across it; `None` for a degenerate covariance.
+    fn weak_axis(&self) -> Option<(nalgebra::Vector2<f64>, f64)> {
+        let eigen = self
+            .covariance
+            .fixed_view::<2, 2>(0, 0)
+            .into_owned()
+            .symmetric_eigen();
+        let (major, minor) = if eigen.eigenvalues[0] >= eigen.eigenvalues[1] {
+            (0, 1)
+        } else {
+            (1, 0)
+        };
+        let axis = eigen.eigenvectors.column(major).into_owned();
+        let (lmax, lmin) = (eigen.eigenvalues[major], eigen.eigenvalues[minor]);
+        if !(lmax.is_finite() && axis.iter().all(|v| v.is_finite())) {
+            return None;
+        }
+        let anisotropy = if lmin > 0.0 {
+            (lmax / lmin).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        Some((axis, anisotropy))
+    }
+
+    /// Its pose moved `s` metres along `axis`, heading unchanged.
+    fn shifted(&self, axis: &nalgebra::Vector2<f64>, s: f64) -> Pose2 {
+        Pose2::new(
+            self.a_from_b.x + axis.x * s,
+            self.a_from_b.y + axis.y * s,
+            self.a_from_b.theta,
+        )
+    }
+
     fn alternative(&self) -> Alternative {
         Alternative {
             a_from_b: self.a_from_b,
@@ -604,37 +649,20 @@ fn slide(
     if d.slide_steps == 0 {
         return best;
     }
-    let eigen = best
-        .covariance
-        .fixed_view::<2, 2>(0, 0)
-        .into_owned()
-        .symmetric_eigen();
-    let major = if eigen.eigenvalues[0] >= eigen.eigenvalues[1] {
-        0
-    } else {
-        1
-    };
-    let axis = eigen.eigenvectors.column(major).into_owned();
-    if !axis.iter().all(|v| v.is_finite()) {
+    let Some((axis, _)) = best.weak_axis() else {
         return best;
-    }
+    };
     let gate = d.slide_step_m.max(params.refine.final_gate_m);
     let narrow_quick = RefineParams {
         initial_gate_m: gate,
         max_points: quick.max_points.min(SLIDE_POINTS),
         ..quick.clone()
     };
-    let evidence = |r: &Refined| evidence_m(&r.check, CONTRADICTION_WEIGHT);
     let found = (1..=d.slide_steps)
         .into_par_iter()
         .flat_map_iter(|k| [k as f64, -(k as f64)])
         .map(|k| {
-            let shift = axis * (k * d.slide_step_m);
-            let start = Pose2::new(
-                best.a_from_b.x + shift.x,
-                best.a_from_b.y + shift.y,
-                best.a_from_b.theta,
-            );
+            let start = best.shifted(&axis, k * d.slide_step_m);
             let r = refine(a, b, &start, &narrow_quick);
             // Back where it started from: nothing new to test.
             let (dt, dr) = r.a_from_b.distance_to(&best.a_from_b);
@@ -644,21 +672,96 @@ fn slide(
             Some(tested(a, b, r, params, strict))
         })
         .flatten()
-        .max_by(|x, y| evidence(x).total_cmp(&evidence(y)));
-    let Some(found) = found.filter(|f| evidence(f) > evidence(&best)) else {
+        .max_by(|x, y| x.evidence().total_cmp(&y.evidence()));
+    let Some(found) = found.filter(|f| f.evidence() > best.evidence()) else {
         return best;
     };
+    refined_if_better(a, b, best, &found.a_from_b, gate, params, strict)
+}
+
+/// The evidence scan: where the answer's position is much less certain along one direction than
+/// across it (a corridor), the strict evidence at poses every `SCAN_STEP_M` up to
+/// `decision.scan_reach_m` either side along it, on a subsample; the best, refined with a narrow
+/// gate, replaces the answer when it has more evidence. Why: a true pose's ICP basin along a
+/// corridor can be under 5 cm wide on one side, too narrow for the slide search's starts (the
+/// simulated yujin-office-50 pair s05–s06: started 5 cm from the truth toward an optimum 0.23 m
+/// along the corridor, the refinement goes there with any gate of 0.2 m or more).
+fn scan_weak_axis(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    best: Refined,
+    params: &RegisterParams,
+    strict: Strictness,
+) -> Refined {
+    let reach = params.decision.scan_reach_m;
+    let Some((axis, anisotropy)) = best.weak_axis() else {
+        return best;
+    };
+    if reach <= 0.0 || anisotropy < SCAN_ANISOTROPY {
+        return best;
+    }
+    let sample = Strictness {
+        max_points: SCAN_POINTS,
+        ..strict
+    };
+    let score = |p: &Pose2| {
+        evidence_m(
+            &check_consistency(a, b, p, &params.consistency, sample),
+            CONTRADICTION_WEIGHT,
+        )
+    };
+    let n = (reach / SCAN_STEP_M).round() as i64;
+    let Some((s_best, e_best)) = (-n..=n)
+        .into_par_iter()
+        .filter(|&k| k != 0)
+        .map(|k| {
+            let s = k as f64 * SCAN_STEP_M;
+            (s, score(&best.shifted(&axis, s)))
+        })
+        .max_by(|x, y| x.1.total_cmp(&y.1).then(y.0.abs().total_cmp(&x.0.abs())))
+    else {
+        return best;
+    };
+    if e_best <= score(&best.a_from_b) {
+        return best;
+    }
+    let start = best.shifted(&axis, s_best);
+    refined_if_better(a, b, best, &start, SCAN_GATE_M, params, strict)
+}
+
+/// `start` refined in full with a first gate of `gate_m`, when that has more evidence than
+/// `best`; else `best`.
+fn refined_if_better(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    best: Refined,
+    start: &Pose2,
+    gate_m: f64,
+    params: &RegisterParams,
+    strict: Strictness,
+) -> Refined {
     let narrow = RefineParams {
-        initial_gate_m: gate,
+        initial_gate_m: gate_m,
+        final_gate_m: gate_m.min(params.refine.final_gate_m),
         ..params.refine.clone()
     };
-    let full = refine_one(a, b, &found.a_from_b, &narrow, params, strict);
-    if evidence(&full) > evidence(&best) {
+    let full = refine_one(a, b, start, &narrow, params, strict);
+    if full.evidence() > best.evidence() {
         full
     } else {
         best
     }
 }
+
+/// The evidence scan runs where the position deviation along the weakest direction is at least
+/// this many times that across it [-].
+const SCAN_ANISOTROPY: f64 = 2.0;
+/// Its step [m].
+const SCAN_STEP_M: f64 = 0.02;
+/// Points per scan of each sample's test [-].
+const SCAN_POINTS: usize = 150;
+/// The gate of the refinement of the best sample [m].
+const SCAN_GATE_M: f64 = 0.05;
 
 /// Points per scan of the slide search's quick refinements [-].
 const SLIDE_POINTS: usize = 250;
@@ -785,8 +888,8 @@ mod tests {
         assert_eq!(keep_distinct(scored, &two).len(), 2);
     }
 
-    #[test]
-    fn a_strong_hypothesis_half_a_metre_off_is_aligned_and_shortlisted() {
+    /// Two prepared office scans (sensors 0 and 1, seed 3) and B's true pose in A's frame.
+    fn office_pair() -> (PreparedScan, PreparedScan, Pose2) {
         use crate::register::prepare;
         use crate::scan::Mount;
         use crate::sim::{simulate_scan, SensorModel, WorldKind};
@@ -798,9 +901,53 @@ mod tests {
         let scan_a = simulate_scan(&scenario.world, &world_from_a, &model, &[], &mut rng);
         let scan_b = simulate_scan(&scenario.world, &world_from_b, &model, &[], &mut rng);
         let params = RegisterParams::default();
-        let a = prepare(&scan_a, &Mount::LEVEL, &params);
-        let b = prepare(&scan_b, &Mount::LEVEL, &params);
-        let truth = world_from_a.inverse() * world_from_b;
+        (
+            prepare(&scan_a, &Mount::LEVEL, &params),
+            prepare(&scan_b, &Mount::LEVEL, &params),
+            world_from_a.inverse() * world_from_b,
+        )
+    }
+
+    #[test]
+    fn the_evidence_scan_finds_the_truth_along_a_weak_axis_the_refinement_missed() {
+        // An answer 0.2 m from the truth along x, whose covariance says x is its weak direction
+        // (10 cm against 1 cm): the scan samples the evidence along x and refines the best
+        // sample with a 5 cm gate, back to the truth. Without the scan the answer stays.
+        let (a, b, truth) = office_pair();
+        let params = RegisterParams::default();
+        let strict = Strictness {
+            agree_tol_m: params.consistency.agree_tol_m,
+            free_margin_m: params.consistency.free_margin_m,
+            max_points: usize::MAX,
+        };
+        let off = Pose2::new(truth.x + 0.2, truth.y, truth.theta);
+        let answer = Refined {
+            a_from_b: off,
+            check: check_consistency(&a, &b, &off, &params.consistency, strict),
+            covariance: Matrix3::from_diagonal(&Vector3::new(0.01, 1e-4, 1e-6)),
+            iterations: 1,
+        };
+        let found = scan_weak_axis(&a, &b, answer, &params, strict);
+        let (dt, dr) = found.a_from_b.distance_to(&truth);
+        assert!(dt < 0.02 && dr < 0.2f64.to_radians(), "{dt} m, {dr} rad");
+        let mut without = params.clone();
+        without.decision.scan_reach_m = 0.0;
+        assert_eq!(
+            scan_weak_axis(&a, &b, answer, &without, strict).a_from_b,
+            off
+        );
+        // An isotropic answer is not scanned: its covariance names no weak direction.
+        let round = Refined {
+            covariance: Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, 1e-6)),
+            ..answer
+        };
+        assert_eq!(scan_weak_axis(&a, &b, round, &params, strict).a_from_b, off);
+    }
+
+    #[test]
+    fn a_strong_hypothesis_half_a_metre_off_is_aligned_and_shortlisted() {
+        let (a, b, truth) = office_pair();
+        let params = RegisterParams::default();
         // The truth moved 0.54 m and turned 1°, as a vote peak between two ridges can be.
         let off = truth * Pose2::new(-0.5, 0.2, 1f64.to_radians());
         let hypotheses = [Hypothesis {

@@ -270,10 +270,15 @@ fn the_slide_search_finds_the_truth_a_corridor_pulled_the_refinement_from() {
         assert_eq!(r.status, Status::Matched);
         r.a_from_b.unwrap().distance_to(&truth).0
     };
-    let mut without = params.clone();
+    // The evidence scan finds it too, so it is off in both runs that test the search.
+    let mut slide_only = params.clone();
+    slide_only.decision.scan_reach_m = 0.0;
+    let mut without = slide_only.clone();
     without.decision.slide_steps = 0;
     let slid = error(&without);
     assert!(slid > 0.15, "{slid}");
+    let found = error(&slide_only);
+    assert!(found < POSITION_TOL_M, "{found}");
     let found = error(&params);
     assert!(found < POSITION_TOL_M, "{found}");
 }
