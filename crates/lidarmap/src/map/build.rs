@@ -560,7 +560,8 @@ fn hold_or_detach(
     optimized.initial_chi2 = 0.0;
     let note = format!(
         "the reference {}'s matched pairs disagree on where the rest is ({} against {}), and no \
-         other sensor's scan confirms either: nothing else is placed in its frame",
+         other sensor's scan confirms the reference where its kept pair puts it: nothing else \
+         is placed in its frame",
         name(root),
         name(partner),
         name_list(&against)

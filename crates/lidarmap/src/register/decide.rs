@@ -14,13 +14,20 @@
 //! 3. **Judge.** The best-supported consistent candidate is
 //!    - `matched` when it has enough agreeing points, its pose is well determined (the
 //!      covariance's largest position and heading deviations are small: a bare corridor is not)
-//!      and no distinct consistent alternative comes within `ambiguity_ratio` of its support;
+//!      and no distinct consistent alternative comes within `ambiguity_ratio` of its evidence,
+//!      with contradicted surface weighted 10× or `doubt_contradiction_weight` (an answer that
+//!      puts a metre of one scan in the other's free space is doubted when a cleaner pose
+//!      explains a fair part as much);
 //!    - `ambiguous` when it is good but a distinct alternative is about as good (symmetric
 //!      corridors, repeated rooms) or its pose is not determined along some direction;
 //!    - `no_match` when nothing is consistent and supported enough.
 //! 4. **Slide search.** Narrow refinements from starts either side of the answer along its least
 //!    certain direction; a pose with more evidence replaces it (the status stands: it was judged
 //!    on the answer). Along a corridor the refinement's wide first gate can settle 0.2 m off.
+//!    Then, where the answer's position is at least twice as uncertain along one direction as
+//!    across it, the **evidence scan**: the strict evidence every 2 cm along it up to
+//!    `scan_reach_m` either side, the best sample refined with a 5 cm gate (a basin narrower
+//!    than the slide's starts are apart).
 //!
 //! A wrong `matched` is the worst outcome — a wrong map that looks right — so every doubt goes
 //! to `ambiguous` or `no_match`.
@@ -566,7 +573,10 @@ impl Refined {
 
     /// True when this distinct candidate makes `best` doubtful: it contradicts the scans no more
     /// than `best` does (up to `violation_slack`) and has at least `ambiguity_ratio` of its
-    /// evidence. Whether its own pose is determined does not matter: an alternative along a bare
+    /// evidence, counted with surface in the other's free space weighted 10× or
+    /// `doubt_contradiction_weight` (either will do: a candidate a little less clean than `best`
+    /// keeps its standing at 10×, a cleaner one that explains less gains it at the higher
+    /// weight). Whether its own pose is determined does not matter: an alternative along a bare
     /// corridor that explains the scans about as well is doubt all the same. (Counting only
     /// determined rivals let 5 more false matches through on the CARMEN benchmark's 323 pairs,
     /// 3 of them at zero overlap.)
