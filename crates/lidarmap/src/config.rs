@@ -130,7 +130,7 @@ pub const COMMENTS: &[(&str, &str)] = &[
     ),
     (
         "decision.min_hidden_support",
-        "Least support of a match between two sensors hidden from each other (each behind a surface the other measured) [-].",
+        "Least support of a match between two sensors hidden from each other (each behind a surface the other measured) [-]. (At 0.35, in the five pair reports, it made four right answers ambiguous, supports 0.22-0.34 in cluttered labs, and caught one wrong one, support 0.17; at 0.2 it catches that one alone.)",
     ),
     (
         "decision.violation_slack",

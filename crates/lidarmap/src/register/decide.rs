@@ -83,7 +83,9 @@ pub struct DecisionParams {
     /// Least support (share of both scans' surface confirmed by the other) for a match [-].
     pub min_support: f64,
     /// Least support of a match between two sensors hidden from each other (each behind a
-    /// surface the other measured) [-].
+    /// surface the other measured) [-]. (At 0.35, in the five pair reports, it made four right
+    /// answers ambiguous, supports 0.22–0.34 in cluttered labs, and caught one wrong one, support
+    /// 0.17; at 0.2 it catches that one alone.)
     pub min_hidden_support: f64,
     /// Largest position standard deviation of a match, along its weakest direction [m].
     pub max_position_std_m: f64,
@@ -118,7 +120,7 @@ impl Default for DecisionParams {
             doubt_contradiction_weight: 50.0,
             min_agreeing_m: 4.0,
             min_support: 0.15,
-            min_hidden_support: 0.35,
+            min_hidden_support: 0.2,
             max_position_std_m: 0.05,
             max_heading_std_deg: 0.5,
             alternatives: 3,
@@ -916,6 +918,27 @@ mod tests {
             prepare(&scan_b, &Mount::LEVEL, &params),
             world_from_a.inverse() * world_from_b,
         )
+    }
+
+    #[test]
+    fn an_origin_is_hidden_just_behind_a_surface_the_other_measured_not_before_or_far_beyond() {
+        let (a, _, _) = office_pair();
+        // A's beam nearest straight ahead, and the surface it measured.
+        let k = a.polar_beam(0.0).unwrap();
+        let bearing = a.view.beam_bearing_rad[k];
+        let range = a.view.beam_range_m[k];
+        assert!(range.is_finite() && range > 3.0, "{range}");
+        let at = |r: f64| Pose2::new(r * bearing.cos(), r * bearing.sin(), 2.0);
+        assert!(origin_hidden(&a, &at(range + 1.0)));
+        assert!(
+            !origin_hidden(&a, &at(range - 1.0)),
+            "in front of the surface"
+        );
+        assert!(!origin_hidden(&a, &at(range + 0.1)), "within the margin");
+        assert!(
+            !origin_hidden(&a, &at(range + 5.0)),
+            "a room beyond, not the one behind"
+        );
     }
 
     #[test]
