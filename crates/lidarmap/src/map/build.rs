@@ -472,12 +472,17 @@ fn reconsider_reference(
          pairs of placed sensors",
         name(root)
     );
-    let this = confirming_pairs(verifier, &outcome.optimized);
+    // Taken before the other way is built: its tests replace the cached ones of pairs it moves.
+    let confirms = verifier.test_all(&outcome.optimized.world_from_sensor).1;
+    let this = confirms.len();
     let other = place(site, graph, registrations, verifier, params, vec![(k, why)])?;
-    let that = confirming_pairs(verifier, &other.optimized);
+    let that = verifier
+        .test_all(&other.optimized.world_from_sensor)
+        .1
+        .len();
     let placed = |o: &Outcome| o.optimized.world_from_sensor.iter().flatten().count();
     if placed(&other) < placed(&outcome) || that <= this {
-        return Ok(hold_or_detach(site, graph, verifier, outcome, k, note));
+        return Ok(hold_or_detach(site, graph, &confirms, outcome, k, note));
     }
     let followed = graph
         .edges_at(root)
@@ -494,8 +499,9 @@ fn reconsider_reference(
 }
 
 /// The reference's kept pair `k` stands, its other way having lost. When some other sensor's scan
-/// confirms the reference where that pair puts it (the pair tested at the map pose would pass as
-/// a registration), the map is kept with the warning `note`. When none does, the reference is
+/// confirms the reference where that pair puts it (among `confirms`, the pairs of placed sensors
+/// that would pass as a registration at their map poses), the map is kept with the warning
+/// `note`. When none does, the reference is
 /// held to the rest by that one pair's word against another's: it stays, as the world frame, and
 /// nothing else is placed in its frame, the same as a leaf its own pairs contradict (step 8).
 /// The pairs among the others are left as they were, so the warning about an isolated reference
@@ -505,16 +511,14 @@ fn reconsider_reference(
 fn hold_or_detach(
     site: &Site,
     graph: &Graph,
-    verifier: &mut Verifier,
+    confirms: &[(usize, usize)],
     mut outcome: Outcome,
     k: usize,
     note: String,
 ) -> (Outcome, Option<String>) {
     let root = site.reference;
     let partner = graph.other(k, root);
-    let confirmed = verifier
-        .test_all(&outcome.optimized.world_from_sensor)
-        .1
+    let confirmed = confirms
         .iter()
         .any(|&(a, b)| (a == root || b == root) && a != partner && b != partner);
     if confirmed {
@@ -541,19 +545,17 @@ fn hold_or_detach(
         ),
     };
     report.kept.retain(|&j| j != k);
-    plan.keep.retain(|&j| j != k);
-    plan.tree.retain(|&j| j != k);
-    for i in (0..site.sensors.len()).filter(|&i| i != root) {
-        if optimized.world_from_sensor[i].take().is_some() {
-            plan.unreached[i] = Some(format!(
-                "it would be placed in the reference's frame only through the reference's pair \
-                 with {}, which the reference's other matched pairs ({}) contradict and no other \
-                 sensor's scan confirms",
-                name(partner),
-                name_list(&against)
-            ));
-        }
-        optimized.covariance[i] = None;
+    // The reference's only kept edge: without it nothing else is reached. The kept edges among
+    // the others stay, for the warning that names who would place them.
+    let (_, beyond) = detach(site, graph, plan, optimized, &[k]);
+    for i in beyond {
+        plan.unreached[i] = Some(format!(
+            "it would be placed in the reference's frame only through the reference's pair with \
+             {}, which the reference's other matched pairs ({}) contradict and no other sensor's \
+             scan confirms",
+            name(partner),
+            name_list(&against)
+        ));
     }
     optimized.edges_used = 0;
     optimized.final_chi2 = 0.0;
@@ -569,11 +571,6 @@ fn hold_or_detach(
     (outcome, Some(note))
 }
 
-/// How well a map holds together: the pairs of placed sensors that confirm their map poses.
-fn confirming_pairs(verifier: &mut Verifier, optimized: &Optimized) -> usize {
-    verifier.test_all(&optimized.world_from_sensor).1.len()
-}
-
 /// The last round of step 7: the cut edges are dropped and every sensor they separate from the
 /// reference is not placed (no re-attachment through other edges: that would need another round).
 fn unplace_beyond(
@@ -585,26 +582,14 @@ fn unplace_beyond(
     graph: &Graph,
     rounds: usize,
 ) {
-    let n = site.sensors.len();
-    let is_cut = |k: &usize| cuts.iter().any(|(j, _)| j == k);
-    plan.keep.retain(|k| !is_cut(k));
-    plan.tree.retain(|k| !is_cut(k));
-    // The sensors still reached from the reference over the remaining tree.
-    let forest = RootedForest::new(n, &graph.edges, &plan.tree, site.reference);
-    let reached: Vec<bool> = (0..n)
-        .map(|i| forest.connected(site.reference, i))
-        .collect();
+    let edges: Vec<usize> = cuts.iter().map(|(k, _)| *k).collect();
+    let (reached, beyond) = detach(site, graph, plan, optimized, &edges);
     for (k, why) in cuts {
         report.edge_use[*k] = EdgeUse::Dropped {
             reason: format!("{why} (the last round of the check: not re-tried)"),
         };
     }
-    let beyond: Vec<usize> = (0..n)
-        .filter(|&i| !reached[i] && optimized.world_from_sensor[i].is_some())
-        .collect();
     for i in beyond {
-        optimized.world_from_sensor[i] = None;
-        optimized.covariance[i] = None;
         plan.unreached[i] = Some(format!(
             "the free-space check cut its link to the reference in its last round ({rounds} \
              rounds of cutting ran out), and its place was not re-tried"
@@ -613,6 +598,33 @@ fn unplace_beyond(
     plan.keep
         .retain(|&k| reached[graph.edges[k].from] && reached[graph.edges[k].to]);
     optimized.edges_used = plan.keep.len();
+}
+
+/// `edges` taken out of the tree and the kept edges, and every sensor they leave unconnected to
+/// the reference not placed. Returns which sensors the tree still reaches and those unplaced;
+/// the reasons are the caller's.
+fn detach(
+    site: &Site,
+    graph: &Graph,
+    plan: &mut Plan,
+    optimized: &mut Optimized,
+    edges: &[usize],
+) -> (Vec<bool>, Vec<usize>) {
+    let n = site.sensors.len();
+    plan.keep.retain(|k| !edges.contains(k));
+    plan.tree.retain(|k| !edges.contains(k));
+    let forest = RootedForest::new(n, &graph.edges, &plan.tree, site.reference);
+    let reached: Vec<bool> = (0..n)
+        .map(|i| forest.connected(site.reference, i))
+        .collect();
+    let beyond: Vec<usize> = (0..n)
+        .filter(|&i| !reached[i] && optimized.world_from_sensor[i].is_some())
+        .collect();
+    for &i in &beyond {
+        optimized.world_from_sensor[i] = None;
+        optimized.covariance[i] = None;
+    }
+    (reached, beyond)
 }
 
 /// Step 8: the placed leaves whose own pairs contradict their place, as (leaf, its lone kept

@@ -189,6 +189,26 @@ pub(crate) struct Strictness {
     pub max_points: usize,
 }
 
+impl Strictness {
+    /// For a refined pose: the sensor's noise, every point.
+    pub fn strict(params: &ConsistencyParams) -> Self {
+        Strictness {
+            agree_tol_m: params.agree_tol_m,
+            free_margin_m: params.free_margin_m,
+            max_points: usize::MAX,
+        }
+    }
+
+    /// For an unrefined hypothesis: its quantisation, a subsample.
+    pub fn coarse(params: &ConsistencyParams) -> Self {
+        Strictness {
+            agree_tol_m: params.coarse_agree_tol_m,
+            free_margin_m: params.coarse_free_margin_m,
+            max_points: params.coarse_points,
+        }
+    }
+}
+
 /// Tests `a_from_b` in both directions.
 pub(crate) fn check_consistency(
     a: &PreparedScan,
@@ -476,11 +496,7 @@ mod tests {
     fn early_exit_keeps_a_good_pose_exactly_and_rejects_a_bad_one() {
         let (a, b, truth) = office_pair();
         let params = ConsistencyParams::default();
-        let coarse = Strictness {
-            agree_tol_m: params.coarse_agree_tol_m,
-            free_margin_m: params.coarse_free_margin_m,
-            max_points: params.coarse_points,
-        };
+        let coarse = Strictness::coarse(&params);
         let limit = params.coarse_max_violation_ratio;
         let full = check_consistency(&a, &b, &truth, &params, coarse);
         assert!(full.violation_ratio() <= limit);

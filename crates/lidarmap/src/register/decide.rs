@@ -301,11 +301,7 @@ pub(crate) fn shortlist(
     params: &RegisterParams,
 ) -> Vec<Candidate> {
     let d = &params.decision;
-    let coarse = Strictness {
-        agree_tol_m: params.consistency.coarse_agree_tol_m,
-        free_margin_m: params.consistency.coarse_free_margin_m,
-        max_points: params.consistency.coarse_points,
-    };
+    let coarse = Strictness::coarse(&params.consistency);
     let test = |a_from_b: &Pose2| {
         let check = check_consistency_within(
             a,
@@ -409,11 +405,7 @@ pub(crate) fn judge(
     params: &RegisterParams,
 ) -> Registration {
     let d = &params.decision;
-    let strict = Strictness {
-        agree_tol_m: params.consistency.agree_tol_m,
-        free_margin_m: params.consistency.free_margin_m,
-        max_points: usize::MAX,
-    };
+    let strict = Strictness::strict(&params.consistency);
     // 2. A quick refinement of every candidate ranks them (to a millimetre: enough to rank);
     //    the winner is refined in full from its quick pose. (Starting that at the final gate
     //    instead of the widest saves a third of the time and costs real pairs: on the CARMEN
@@ -948,11 +940,7 @@ mod tests {
         // sample with a 5 cm gate, back to the truth. Without the scan the answer stays.
         let (a, b, truth) = office_pair();
         let params = RegisterParams::default();
-        let strict = Strictness {
-            agree_tol_m: params.consistency.agree_tol_m,
-            free_margin_m: params.consistency.free_margin_m,
-            max_points: usize::MAX,
-        };
+        let strict = Strictness::strict(&params.consistency);
         let off = Pose2::new(truth.x + 0.2, truth.y, truth.theta);
         let answer = Refined {
             a_from_b: off,

@@ -141,10 +141,6 @@ pub fn consistency_at(
     a_from_b: &crate::geometry::Pose2,
     params: &RegisterParams,
 ) -> Consistency {
-    let strict = consistency::Strictness {
-        agree_tol_m: params.consistency.agree_tol_m,
-        free_margin_m: params.consistency.free_margin_m,
-        max_points: usize::MAX,
-    };
+    let strict = consistency::Strictness::strict(&params.consistency);
     consistency::check_consistency(a, b, a_from_b, &params.consistency, strict)
 }

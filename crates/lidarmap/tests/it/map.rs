@@ -42,9 +42,14 @@ const F32_TOL_M: f64 = 1e-5;
 fn no_progress(_: usize, _: usize) {}
 
 fn simulate(scenario: &Scenario, tilted: bool) -> SimulatedSite {
+    simulate_seeded(scenario, tilted, SEED)
+}
+
+/// [`simulate`] with another seed.
+fn simulate_seeded(scenario: &Scenario, tilted: bool, seed: u64) -> SimulatedSite {
     let options = SimulateOptions {
         tilted,
-        seed: SEED,
+        seed,
         ..SimulateOptions::default()
     };
     simulate_site(scenario, &options)
@@ -536,12 +541,7 @@ fn a_reference_whose_pairs_disagree_follows_the_one_the_map_confirms() {
     // came out 2.7–24 m off. Built the other way too, the map whose placed sensors more pairs
     // confirm is the right one. (Since the doubt weight that wrong pair comes out ambiguous; at
     // the plain weight it is matched, as it was.)
-    let options = SimulateOptions {
-        tilted: true,
-        seed: 9,
-        ..SimulateOptions::default()
-    };
-    let mut sim = simulate_site(&WorldKind::Floor.scenario(), &options);
+    let mut sim = simulate_seeded(&WorldKind::Floor.scenario(), true, 9);
     sim.site.params.register.decision.doubt_contradiction_weight = 10.0;
     let result = build(&sim);
     let bad = misplaced(&result, &sim);
@@ -570,12 +570,7 @@ fn a_reference_held_to_the_rest_by_one_unconfirmed_contested_pair_places_nothing
     // built the other way the free-space check cuts the others too. No other sensor's scan
     // confirms the reference where its kept pair puts it, so nothing else is placed in its
     // frame, and the warning names the sensor whose frame places the rest.
-    let options = SimulateOptions {
-        tilted: true,
-        seed: 12,
-        ..SimulateOptions::default()
-    };
-    let mut sim = simulate_site(&WorldKind::Floor.scenario(), &options);
+    let mut sim = simulate_seeded(&WorldKind::Floor.scenario(), true, 12);
     let result = build(&sim);
     let placed: Vec<&str> = result
         .map
