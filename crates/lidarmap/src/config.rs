@@ -141,6 +141,14 @@ pub const COMMENTS: &[(&str, &str)] = &[
         "An alternative also makes the result ambiguous when it has ambiguity_ratio of the best one's evidence counted with surface in the other's free space weighted this much instead of 10x: an answer that puts a metre of one scan where the other saw free space is in doubt when a pose that contradicts less explains a fair part as much (most false matches this catches are a room's 180-degree twin) [-].",
     ),
     (
+        "decision.outexplained_max_violation_m",
+        "A distinct alternative that agrees on more surface than the answer (after the slide search and the evidence scan) also makes it ambiguous when it puts at most this much surface in the other sensor's free space, however much cleaner the answer is: a shifted pose that explains more and contradicts only a few decimetres says the scans fit in more than one place along the same walls [m] …",
+    ),
+    (
+        "decision.outexplained_max_turn_deg",
+        "… and is turned at most this from the answer [deg].",
+    ),
+    (
         "decision.min_agreeing_m",
         "Least agreeing surface (both scans together) for a match [m].",
     ),

@@ -155,7 +155,7 @@ impl Consistency {
     /// Share of both scans' measured surface the other sensor could see (agreeing or not), in
     /// [0, 1]: the overlap the pose implies.
     pub fn overlap(&self) -> f64 {
-        let visible = self.agreeing_m() + self.b_in_a.violate_m + self.a_in_b.violate_m;
+        let visible = self.agreeing_m() + self.violating_m();
         ratio(visible, self.b_in_a.tested_m + self.a_in_b.tested_m)
     }
 
@@ -169,6 +169,11 @@ impl Consistency {
     /// Surface that agrees, both directions [m].
     pub fn agreeing_m(&self) -> f64 {
         self.b_in_a.agree_m + self.a_in_b.agree_m
+    }
+
+    /// Surface in the other sensor's free space, both directions [m].
+    pub fn violating_m(&self) -> f64 {
+        self.b_in_a.violate_m + self.a_in_b.violate_m
     }
 }
 

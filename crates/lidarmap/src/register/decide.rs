@@ -4,10 +4,10 @@
 //!    (§3.5) with a tolerance fit for an unrefined pose and ranked by the surface that agrees
 //!    minus the surface that contradicts; the first few *distinct* survivors (more than
 //!    `distinct_m` or `distinct_deg` apart) go on. One of the strongest that fails is aligned
-//!    briefly and tested again (a vote peak can sit half a metre from its pose). The paper's MATCH (eq. 14) is computed for
-//!    the poses that are refined and reported with the result, but does not rank: it rewards
-//!    aligned segments wherever they are, and ranks wall-rich wrong poses too high at low
-//!    overlap.
+//!    briefly and tested again (a vote peak can sit half a metre from its pose). The paper's
+//!    MATCH (eq. 14) is computed for the poses that are refined and reported with the result,
+//!    but does not rank: it rewards aligned segments wherever they are, and ranks wall-rich
+//!    wrong poses too high at low overlap.
 //! 2. **Refine** each survivor ([`refine`](super::refine)) and test it again, now at sensor-noise
 //!    tolerance: its support (the share of both scans' points that the other scan confirms), its
 //!    overlap and its violation ratio.
@@ -17,13 +17,15 @@
 //!      and no distinct consistent alternative comes within `ambiguity_ratio` of its evidence,
 //!      with contradicted surface weighted 10× or `doubt_contradiction_weight` (an answer that
 //!      puts a metre of one scan in the other's free space is doubted when a cleaner pose
-//!      explains a fair part as much);
+//!      explains a fair part as much), and — once the slide search and the evidence scan
+//!      (step 4) have settled the answer — none at about its heading agrees on more surface
+//!      while contradicting at most `outexplained_max_violation_m`;
 //!    - `ambiguous` when it is good but a distinct alternative is about as good (symmetric
 //!      corridors, repeated rooms) or its pose is not determined along some direction;
 //!    - `no_match` when nothing is consistent and supported enough.
 //! 4. **Slide search.** Narrow refinements from starts either side of the answer along its least
-//!    certain direction; a pose with more evidence replaces it (the status stands: it was judged
-//!    on the answer). Along a corridor the refinement's wide first gate can settle 0.2 m off.
+//!    certain direction; a pose with more evidence replaces it (the status stands, but for the
+//!    last test of step 3). Along a corridor the refinement's wide first gate can settle 0.2 m off.
 //!    Then, where the answer's position is at least twice as uncertain along one direction as
 //!    across it, the **evidence scan**: the strict evidence every 2 cm along it up to
 //!    `scan_reach_m` either side, the best sample refined with a 5 cm gate (a basin narrower
@@ -32,7 +34,7 @@
 //! A wrong `matched` is the worst outcome — a wrong map that looks right — so every doubt goes
 //! to `ambiguous` or `no_match`.
 
-use crate::geometry::Pose2;
+use crate::geometry::{angle_diff, Pose2};
 use crate::params::{check_closed, check_range};
 use crate::register::consistency::{
     check_consistency, check_consistency_within, Consistency, Strictness,
@@ -78,6 +80,17 @@ pub struct DecisionParams {
     /// doubt when a pose that contradicts less explains a fair part as much (most of the false
     /// matches this catches are a room's 180° twin) [-].
     pub doubt_contradiction_weight: f64,
+    /// A distinct alternative that agrees on more surface than the answer (after the slide
+    /// search and the evidence scan) also makes it ambiguous when it puts at most this much
+    /// surface in the other sensor's free space, however much cleaner the answer is: a shifted
+    /// pose that explains more and contradicts only a few decimetres says the scans fit in more
+    /// than one place along the same walls. (In the five pair reports it turns four false
+    /// matches ambiguous and no right answer; without the heading limit below it costs right
+    /// answers whose 180° twins explain more, and 50-sensor maps their bridging pairs:
+    /// BENCHMARKS.md) [m] …
+    pub outexplained_max_violation_m: f64,
+    /// … when it is turned at most this from the answer [deg].
+    pub outexplained_max_turn_deg: f64,
     /// Least agreeing surface (both scans together) for a match [m].
     pub min_agreeing_m: f64,
     /// Least support (share of both scans' surface confirmed by the other) for a match [-].
@@ -118,6 +131,8 @@ impl Default for DecisionParams {
             ambiguity_ratio: 0.7,
             violation_slack: 0.015,
             doubt_contradiction_weight: 50.0,
+            outexplained_max_violation_m: 0.5,
+            outexplained_max_turn_deg: 10.0,
             min_agreeing_m: 4.0,
             min_support: 0.15,
             min_hidden_support: 0.2,
@@ -147,6 +162,18 @@ impl DecisionParams {
             self.doubt_contradiction_weight,
             0.0,
             1e6,
+        )?;
+        check_closed(
+            "decision.outexplained_max_violation_m",
+            self.outexplained_max_violation_m,
+            0.0,
+            1e6,
+        )?;
+        check_closed(
+            "decision.outexplained_max_turn_deg",
+            self.outexplained_max_turn_deg,
+            0.0,
+            180.0,
         )?;
         check_closed("decision.min_agreeing_m", self.min_agreeing_m, 0.0, 1e7)?;
         check_closed("decision.min_support", self.min_support, 0.0, 1.0)?;
@@ -378,7 +405,7 @@ const CONTRADICTION_WEIGHT: f64 = 10.0;
 
 /// The evidence for a pose: surface agreeing minus weighted surface contradicting [m].
 fn evidence_m(check: &Consistency, contradiction_weight: f64) -> f64 {
-    check.agreeing_m() - contradiction_weight * (check.b_in_a.violate_m + check.a_in_b.violate_m)
+    check.agreeing_m() - contradiction_weight * check.violating_m()
 }
 
 /// A refined candidate and its strict test.
@@ -486,15 +513,21 @@ pub(crate) fn judge(
     } else {
         None
     };
+    // 4. The status is judged; the pose may still sit in a neighbouring optimum along a
+    //    corridor.
+    let best = slide(a, b, best, &quick, params, strict);
+    let best = scan_weak_axis(a, b, best, params, strict);
+    // 5. Against that final pose (before the slide a corridor's answer can explain half of what
+    //    it does after), an alternative at its heading that explains more.
+    let doubt = match doubt {
+        None if others.iter().any(|r| r.outexplains(&best, d)) => Some(Doubt::Rival),
+        doubt => doubt,
+    };
     let status = if doubt.is_none() {
         Status::Matched
     } else {
         Status::Ambiguous
     };
-    // 4. The status is judged; the pose may still sit in a neighbouring optimum along a
-    //    corridor.
-    let best = slide(a, b, best, &quick, params, strict);
-    let best = scan_weak_axis(a, b, best, params, strict);
     let mut covariance = [[0.0; 3]; 3];
     for (i, row) in covariance.iter_mut().enumerate() {
         for (j, v) in row.iter_mut().enumerate() {
@@ -575,12 +608,24 @@ impl Refined {
     /// determined rivals let 5 more false matches through on the CARMEN benchmark's 323 pairs,
     /// 3 of them at zero overlap.)
     fn rivals(&self, best: &Refined, d: &DecisionParams) -> bool {
-        self.check.violation_ratio() <= best.check.violation_ratio() + d.violation_slack
-            && [CONTRADICTION_WEIGHT, d.doubt_contradiction_weight]
-                .iter()
-                .any(|&w| {
-                    evidence_m(&self.check, w) >= d.ambiguity_ratio * evidence_m(&best.check, w)
-                })
+        let as_clean =
+            self.check.violation_ratio() <= best.check.violation_ratio() + d.violation_slack;
+        let nearly_as_good = [CONTRADICTION_WEIGHT, d.doubt_contradiction_weight]
+            .iter()
+            .any(|&w| evidence_m(&self.check, w) >= d.ambiguity_ratio * evidence_m(&best.check, w));
+        as_clean && nearly_as_good
+    }
+
+    /// True when this distinct candidate, at about `best`'s heading (within
+    /// `outexplained_max_turn_deg`), agrees on more surface than `best` and puts at most
+    /// `outexplained_max_violation_m` of it in the other sensor's free space: a shifted pose a
+    /// little short of consistent that explains more says the scans fit in more than one place
+    /// along the same walls, however much cleaner `best` is.
+    fn outexplains(&self, best: &Refined, d: &DecisionParams) -> bool {
+        self.check.agreeing_m() > best.check.agreeing_m()
+            && self.check.violating_m() <= d.outexplained_max_violation_m
+            && angle_diff(self.a_from_b.theta, best.a_from_b.theta).abs()
+                <= d.outexplained_max_turn_deg.to_radians()
     }
 
     /// The evidence for its pose at the plain contradiction weight [m].
@@ -867,6 +912,31 @@ mod tests {
         assert!(!truth.rivals(&twin, &plain));
         // An answer that contradicts nothing is not doubted for it.
         assert!(!truth.rivals(&refined(31.5, 0.0, 0.01), &d));
+    }
+
+    #[test]
+    fn an_alternative_at_the_answers_heading_that_explains_more_and_contradicts_little_doubts_it() {
+        // An answer agreeing on 5.3 m and contradicting nothing; an alternative at its heading
+        // agreeing on 5.4 m and contradicting 0.35 m. Its violation ratio, 0.175 / 2.875 = 6.1 %
+        // each way, is far above the answer's 0 % plus the slack: no rival by evidence.
+        let d = DecisionParams::default();
+        let answer = refined(5.3, 0.0, 0.01);
+        let shifted = refined(5.4, 0.35, 0.01);
+        assert!(!shifted.rivals(&answer, &d));
+        assert!(shifted.outexplains(&answer, &d));
+        // Explaining less, contradicting more than half a metre, or turned 20°: no doubt.
+        assert!(!refined(5.2, 0.35, 0.01).outexplains(&answer, &d));
+        assert!(!refined(5.4, 0.7, 0.01).outexplains(&answer, &d));
+        let turned = Refined {
+            a_from_b: Pose2::new(0.0, 0.0, 20f64.to_radians()),
+            ..shifted
+        };
+        assert!(!turned.outexplains(&answer, &d));
+        let off = DecisionParams {
+            outexplained_max_violation_m: 0.0,
+            ..d
+        };
+        assert!(!shifted.outexplains(&answer, &off));
     }
 
     #[test]
