@@ -518,9 +518,13 @@ pub(crate) fn judge(
     let best = slide(a, b, best, &quick, params, strict);
     let best = scan_weak_axis(a, b, best, params, strict);
     // 5. Against that final pose (before the slide a corridor's answer can explain half of what
-    //    it does after), an alternative at its heading that explains more.
+    //    it does after), an alternative at its heading that explains more, and still distinct
+    //    from it (the slide may have moved the answer onto one).
+    let outexplained = others
+        .iter()
+        .any(|r| d.distinct(&r.a_from_b, &best.a_from_b) && r.outexplains(&best, d));
     let doubt = match doubt {
-        None if others.iter().any(|r| r.outexplains(&best, d)) => Some(Doubt::Rival),
+        None if outexplained => Some(Doubt::Rival),
         doubt => doubt,
     };
     let status = if doubt.is_none() {
