@@ -520,13 +520,12 @@ pub(crate) fn judge(
     // 5. Against that final pose (before the slide a corridor's answer can explain half of what
     //    it does after), an alternative at its heading that explains more, and still distinct
     //    from it (the slide may have moved the answer onto one).
-    let outexplained = others
-        .iter()
-        .any(|r| d.distinct(&r.a_from_b, &best.a_from_b) && r.outexplains(&best, d));
-    let doubt = match doubt {
-        None if outexplained => Some(Doubt::Rival),
-        doubt => doubt,
-    };
+    let doubt = doubt.or_else(|| {
+        others
+            .iter()
+            .any(|r| d.distinct(&r.a_from_b, &best.a_from_b) && r.outexplains(&best, d))
+            .then_some(Doubt::Rival)
+    });
     let status = if doubt.is_none() {
         Status::Matched
     } else {
@@ -763,10 +762,11 @@ fn scan_weak_axis(
             CONTRADICTION_WEIGHT,
         )
     };
+    // The answer itself is the sample at 0; on a tie the sample nearer it wins, so a shift
+    // must do strictly better.
     let n = (reach / SCAN_STEP_M).round() as i64;
-    let Some((s_best, e_best)) = (-n..=n)
+    let Some((s_best, _)) = (-n..=n)
         .into_par_iter()
-        .filter(|&k| k != 0)
         .map(|k| {
             let s = k as f64 * SCAN_STEP_M;
             (s, score(&best.shifted(&axis, s)))
@@ -775,7 +775,7 @@ fn scan_weak_axis(
     else {
         return best;
     };
-    if e_best <= score(&best.a_from_b) {
+    if s_best == 0.0 {
         return best;
     }
     let start = best.shifted(&axis, s_best);
