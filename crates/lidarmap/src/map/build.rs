@@ -28,7 +28,8 @@
 //!    confirms it is cut, with the kept loops across the same split, and steps 4–7 run again
 //!    without them (at most `map.verify.max_rounds` times; when the rounds run out with
 //!    conflicts left, the sensors beyond the last cuts are not placed). A wrong pair that no
-//!    loop can refute is caught here.
+//!    loop can refute is caught here. A link that many pairs per conflict confirm is not cut;
+//!    its conflict is warned about.
 //! 8. A leaf its own pairs contradict is not placed (automatic tree only): a sensor held by one
 //!    kept pair, with no loop through it, while another matched pair of it was dropped for
 //!    placing it elsewhere. When that leaf is the reference, which cannot be left out, steps 4–8
@@ -315,6 +316,26 @@ pub fn assemble(
         .into_iter()
         .chain(isolated_reference(site, &graph, &report, &plan))
         .collect();
+    if params.map.verify.enabled {
+        let name = |i: usize| site.sensors[i].name.as_str();
+        for c in verifier.test_all(&optimized.world_from_sensor).0 {
+            let other = if c.seer == c.a { c.b } else { c.a };
+            warnings.push(format!(
+                "{} and {} contradict each other where the map puts them ({:.1} m of {}'s \
+                 surface where {} saw free space, {:.0} % of what it could see), but at least \
+                 {} pairs per conflict confirm every link between them, so both stay placed: \
+                 check what lies between them (a wall one of them sees edge-on, or something \
+                 moved between the scans)",
+                name(c.a),
+                name(c.b),
+                c.violate_m,
+                name(other),
+                name(c.seer),
+                100.0 * c.ratio,
+                params.map.verify.outvoting_confirmations,
+            ));
+        }
+    }
     let placements = placements(site, &graph, &report, &plan, &optimized, &mut warnings);
     let pairs = pair_reports(site, registrations, &graph, &report, &plan, &placements);
     let clouds = clouds(site, scans, &placements, &params.register);
@@ -382,7 +403,14 @@ fn place(
         if !params.map.verify.enabled {
             break (report, plan, optimized);
         }
-        let cuts = cuts_for_conflicts(site, graph, &plan, verifier, &optimized);
+        let cuts = cuts_for_conflicts(
+            site,
+            graph,
+            &plan,
+            verifier,
+            &optimized,
+            params.map.verify.outvoting_confirmations,
+        );
         if cuts.is_empty() {
             break (report, plan, optimized);
         }
@@ -724,19 +752,21 @@ fn cuts_for_conflicts(
     plan: &Plan,
     verifier: &mut Verifier,
     optimized: &Optimized,
+    outvoting: usize,
 ) -> Vec<(usize, String)> {
     let name = |i: usize| site.sensors[i].name.as_str();
     let (conflicts, confirms) = verifier.test_all(&optimized.world_from_sensor);
     let n = site.sensors.len();
     let mut cut = Vec::new();
+    let forest = RootedForest::new(n, &graph.edges, &plan.tree, site.reference);
     for c in cuts(
-        n,
         &graph.edges,
+        &forest,
         &plan.tree,
         &plan.keep,
-        site.reference,
         &conflicts,
         &confirms,
+        outvoting,
     ) {
         let w = c.worst;
         let other = if w.seer == w.a { w.b } else { w.a };

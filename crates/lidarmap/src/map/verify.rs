@@ -30,7 +30,12 @@
 //!    edge with the most conflicts per confirmation (conflicts / (confirmations + 1); ties: more
 //!    conflicts, then the least total confidence crossing) together with every kept loop edge
 //!    across the same split, set its conflicts and confirmations aside, and repeat until no
-//!    conflict is left. (Counting conflicts alone let a misplaced group that contradicts itself
+//!    conflict is left. A link that at least `outvoting_confirmations` pairs per conflict confirm
+//!    is never cut: so many scans agreeing with it outweigh a conflict a wall seen edge-on makes
+//!    a centimetre from the truth (on utexas-gdc-3-50, s11 and s12 contradict nothing at their
+//!    true relative pose but 0.7 m of s12's surface lies in s11's free space 1.5 cm from it;
+//!    cutting for that conflict left 19 right sensors unplaced). Such a conflict stays, with a
+//!    warning. (Counting conflicts alone let a misplaced group that contradicts itself
 //!    outvote its own wrong link: on utexas-gdc-2-50 it cut a split held by 13 confirming pairs
 //!    and placed 43 sensors 15–50 m off. A minimum cut per conflict does worse still: it cuts a
 //!    weakly joined group of right sensors off from the misplaced one that contradicts them.)
@@ -66,6 +71,12 @@ pub struct VerifyParams {
     pub min_violation_m: f64,
     /// …and least share of what the other sensor could see [-].
     pub min_violation_ratio: f64,
+    /// A link is not cut when at least this many pairs confirm it per conflict across it [-]:
+    /// that many sensors' scans agreeing with where the link puts them outweigh a conflict that
+    /// a wall seen edge-on can make a centimetre from the truth (utexas-gdc-3-50: 32 pairs
+    /// confirm the link across one such conflict; a wrong link in yujin-office-50's repeated
+    /// rooms had 11 across its one). The conflict stays, with a warning.
+    pub outvoting_confirmations: usize,
     /// Rounds of cutting and re-checking at most [-]; when they run out with conflicts left, the
     /// sensors beyond the last cuts are not placed.
     pub max_rounds: usize,
@@ -81,6 +92,7 @@ impl Default for VerifyParams {
             enabled: true,
             min_violation_m: 0.6,
             min_violation_ratio: 0.12,
+            outvoting_confirmations: 20,
             max_rounds: 12,
             retest_m: 0.02,
             retest_deg: 0.2,
@@ -97,6 +109,12 @@ impl VerifyParams {
             self.min_violation_ratio,
             0.0,
             1.0,
+        )?;
+        check_closed(
+            "verify.outvoting_confirmations",
+            self.outvoting_confirmations as f64,
+            1.0,
+            1e9,
         )?;
         check_closed("verify.max_rounds", self.max_rounds as f64, 0.0, 1e4)?;
         check_range("verify.retest_m", self.retest_m, 0.0, 10.0)?;
@@ -257,18 +275,18 @@ pub(super) struct Cut {
     pub worst: Conflict,
 }
 
-/// Step 2: the cuts that separate every conflict, most conflicts first. `tree` (edge indices)
-/// must be a spanning tree of the placed sensors hung from `root`, `keep` the kept edges.
+/// Step 2: the cuts that separate every conflict, most conflicts first, but none of a link that
+/// `outvoting` pairs per conflict confirm. `tree` (edge indices) must be a spanning tree of the
+/// placed sensors, `forest` it hung from the reference, `keep` the kept edges.
 pub(super) fn cuts(
-    n: usize,
     edges: &[Edge],
+    forest: &RootedForest,
     tree: &[usize],
     keep: &[usize],
-    root: usize,
     conflicts: &[Conflict],
     confirms: &[(usize, usize)],
+    outvoting: usize,
 ) -> Vec<Cut> {
-    let forest = RootedForest::new(n, edges, tree, root);
     // The sensor below each tree edge (its end farther from the root).
     let child = |k: usize| {
         let e = &edges[k];
@@ -316,9 +334,9 @@ pub(super) fn cuts(
         let best = tree
             .iter()
             .copied()
-            .filter(|&k| count[k] > 0)
+            .filter(|&k| count[k] > 0 && support[k] < outvoting * count[k])
             .map(|k| {
-                let below = subtree(&forest, child(k));
+                let below = subtree(forest, child(k));
                 let mut across: Vec<usize> = keep
                     .iter()
                     .copied()
@@ -404,7 +422,15 @@ mod tests {
             conflict(2, 4),
             conflict(0, 5),
         ];
-        let cuts = cuts(6, &edges, &tree, &keep, 0, &conflicts, &[]);
+        let cuts = cuts(
+            &edges,
+            &RootedForest::new(6, &edges, &tree, 0),
+            &tree,
+            &keep,
+            &conflicts,
+            &[],
+            20,
+        );
         assert_eq!(cuts.len(), 1, "{cuts:?}");
         // Both 1 — 3 and 3 — 4 lie between all four; the tie goes to the split with less
         // confidence across it: 3 — 4 and the loop 2 — 4 (0.5) rather than 1 — 3 and 2 — 4 (0.9).
@@ -419,7 +445,15 @@ mod tests {
         let conflicts = [conflict(3, 5), conflict(0, 2), conflict(0, 6)];
         let mut edges = edges;
         edges.push(edge(6, 7, 0.5)); // 6 is not on the tree: its conflict is skipped
-        let cuts = cuts(8, &edges, &tree, &keep, 0, &conflicts, &[]);
+        let cuts = cuts(
+            &edges,
+            &RootedForest::new(8, &edges, &tree, 0),
+            &tree,
+            &keep,
+            &conflicts,
+            &[],
+            20,
+        );
         let cut: Vec<Vec<usize>> = cuts.iter().map(|c| c.edges.clone()).collect();
         // Each the split with less confidence across: 3 — 4 with the loop 2 — 4 (0.5) rather
         // than 4 — 5 (0.8); then, 2 — 4 gone, 1 — 2 (0.8) rather than 0 — 1 (0.9).
@@ -470,6 +504,29 @@ mod tests {
     }
 
     #[test]
+    fn a_link_enough_pairs_confirm_outvotes_one_conflict() {
+        // 0 — 1 — 2, and 3…22 hung from 0, each confirming 2 where the map puts it: 20 pairs
+        // confirm both links between 0 and 2 against their one conflict.
+        let mut edges = vec![edge(0, 1, 0.9), edge(1, 2, 0.8)];
+        edges.extend((3..23).map(|k| edge(0, k, 0.5)));
+        let tree: Vec<usize> = (0..edges.len()).collect();
+        let forest = RootedForest::new(23, &edges, &tree, 0);
+        let conflicts = [conflict(0, 2)];
+        let confirms: Vec<(usize, usize)> = (3..23).map(|k| (2, k)).collect();
+        let cut = |confirms: &[(usize, usize)], outvoting| {
+            cuts(
+                &edges, &forest, &tree, &tree, &conflicts, confirms, outvoting,
+            )
+        };
+        assert_eq!(cut(&confirms, 20), Vec::new());
+        // One pair fewer, or a higher bar, and the less trusted link goes.
+        for c in [cut(&confirms[1..], 20), cut(&confirms, 21)] {
+            assert_eq!(c.len(), 1, "{c:?}");
+            assert_eq!((c[0].edges.clone(), c[0].conflicts), (vec![1], 1));
+        }
+    }
+
+    #[test]
     fn a_split_that_pairs_confirm_is_not_cut_for_the_wrong_link_above_it() {
         // 0 — 1 — 2 — 3 — 4 — 5 as the tree, 0 the root, 1 — 2 the wrong link: {2, 3, 4, 5} is
         // misplaced as a whole. {4, 5} contradict 0 and 1; two pairs inside the group
@@ -494,11 +551,27 @@ mod tests {
         ];
         let confirms = [(2, 3), (3, 4), (2, 5), (4, 5)];
         // By conflicts alone the right link goes.
-        let by_count = cuts(6, &edges, &tree, &tree, 0, &conflicts, &[]);
+        let by_count = cuts(
+            &edges,
+            &RootedForest::new(6, &edges, &tree, 0),
+            &tree,
+            &tree,
+            &conflicts,
+            &[],
+            20,
+        );
         assert_eq!(by_count[0].edges, vec![3], "{by_count:?}");
         assert_eq!(by_count[0].conflicts, 6);
         // Per confirmation: 6 / (2 + 1) across 3 — 4, 4 / (0 + 1) across the wrong link.
-        let by_blame = cuts(6, &edges, &tree, &tree, 0, &conflicts, &confirms);
+        let by_blame = cuts(
+            &edges,
+            &RootedForest::new(6, &edges, &tree, 0),
+            &tree,
+            &tree,
+            &conflicts,
+            &confirms,
+            20,
+        );
         assert_eq!(by_blame[0].edges, vec![1], "{by_blame:?}");
         assert_eq!(by_blame[0].conflicts, 4);
     }
