@@ -53,6 +53,17 @@ use serde::{Deserialize, Serialize};
 pub struct DecisionParams {
     /// Hypotheses tested for consistency, strongest votes first [-].
     pub scored: usize,
+    /// Every hypothesis at the strongest this many rotations (ranked by their strongest
+    /// hypothesis) is tested as well, however few votes it has: at the right rotation the true
+    /// translation's peak can rank in the middle of that rotation's peaks, behind crossings of
+    /// unrelated parallel walls (a simulated yujin-office pair at 23 % overlap: 26th of 48 at
+    /// the strongest rotation, 697th by votes) [-]. 0: by votes only.
+    pub full_rotations: usize,
+    /// A pose only that search found (no candidate from the `scored` strongest refined to it)
+    /// counts, as the answer or as an alternative, only with at least this support: the more
+    /// poses tested, the likelier one fits by chance (without it a 15.6 m shift at 9 % overlap
+    /// matched, support 0.22) [-].
+    pub full_rotation_min_support: f64,
     /// Of those, the strongest this many that fail the coarse test, each with at least 60 % of
     /// the strongest one's votes, are aligned briefly (a few ICP steps) and tested again: a vote
     /// peak can sit half a metre from the pose it stands for, far enough to put walls in the
@@ -123,6 +134,8 @@ impl Default for DecisionParams {
     fn default() -> Self {
         Self {
             scored: 400,
+            full_rotations: 3,
+            full_rotation_min_support: 0.3,
             rescued: 16,
             refined: 16,
             min_coarse_share: 0.3,
@@ -150,6 +163,18 @@ impl DecisionParams {
     /// Checks every value's range.
     pub fn validate(&self) -> Result<(), crate::ParamError> {
         check_range("decision.scored", self.scored as f64, 0.5, 1e7)?;
+        check_closed(
+            "decision.full_rotations",
+            self.full_rotations as f64,
+            0.0,
+            1e6,
+        )?;
+        check_closed(
+            "decision.full_rotation_min_support",
+            self.full_rotation_min_support,
+            0.0,
+            1.0,
+        )?;
         check_closed("decision.rescued", self.rescued as f64, 0.0, 1e7)?;
         check_range("decision.refined", self.refined as f64, 0.5, 1e4)?;
         check_closed("decision.min_coarse_share", self.min_coarse_share, 0.0, 1.0)?;
@@ -317,6 +342,7 @@ impl Doubt {
 pub(crate) struct Candidate {
     a_from_b: Pose2,
     coarse_rank: f64,
+    beyond_votes: bool,
 }
 
 /// Step 1: test the strongest hypotheses by a coarse consistency test (§3.5); keep the best
@@ -341,6 +367,7 @@ pub(crate) fn shortlist(
         Some(Candidate {
             a_from_b: *a_from_b,
             coarse_rank: evidence_m(&check, COARSE_CONTRADICTION_WEIGHT),
+            beyond_votes: false,
         })
     };
     let align = RefineParams {
@@ -353,15 +380,31 @@ pub(crate) fn shortlist(
     let top_votes = hypotheses.first().map_or(0.0, |h| h.votes);
     // Hypotheses come strongest votes first; `keep_distinct`'s stable sort keeps that order
     // among equals.
+    // The strongest rotations (each hypothesis carries its rotation's θ exactly), tested in
+    // full beyond the strongest by votes.
+    let mut full: Vec<f64> = Vec::with_capacity(d.full_rotations);
+    for h in hypotheses {
+        if full.len() >= d.full_rotations {
+            break;
+        }
+        if !full.contains(&h.a_from_b.theta) {
+            full.push(h.a_from_b.theta);
+        }
+    }
     let scored: Vec<Candidate> = hypotheses
         .par_iter()
-        .take(d.scored)
         .enumerate()
+        .filter(|(i, h)| *i < d.scored || full.contains(&h.a_from_b.theta))
         .filter_map(|(i, h)| {
-            test(&h.a_from_b).or_else(|| {
-                (i < d.rescued && h.votes >= RESCUE_VOTE_SHARE * top_votes)
-                    .then(|| test(&refine(a, b, &h.a_from_b, &align).a_from_b))?
-            })
+            test(&h.a_from_b)
+                .or_else(|| {
+                    (i < d.rescued && h.votes >= RESCUE_VOTE_SHARE * top_votes)
+                        .then(|| test(&refine(a, b, &h.a_from_b, &align).a_from_b))?
+                })
+                .map(|c| Candidate {
+                    beyond_votes: i >= d.scored,
+                    ..c
+                })
         })
         .collect();
     keep_distinct(scored, d)
@@ -389,7 +432,12 @@ fn keep_distinct(mut scored: Vec<Candidate>, d: &DecisionParams) -> Vec<Candidat
         if kept.len() >= d.refined || c.coarse_rank < least {
             break;
         }
-        if kept.iter().all(|k| d.distinct(&k.a_from_b, &c.a_from_b)) {
+        if let Some(k) = kept
+            .iter_mut()
+            .find(|k| !d.distinct(&k.a_from_b, &c.a_from_b))
+        {
+            k.beyond_votes &= c.beyond_votes;
+        } else {
             kept.push(c);
         }
     }
@@ -412,6 +460,7 @@ fn evidence_m(check: &Consistency, contradiction_weight: f64) -> f64 {
 #[derive(Debug, Clone, Copy)]
 struct Refined {
     a_from_b: Pose2,
+    beyond_votes: bool,
     check: Consistency,
     covariance: nalgebra::Matrix3<f64>,
     iterations: usize,
@@ -446,19 +495,26 @@ pub(crate) fn judge(
     };
     let mut refined: Vec<Refined> = candidates
         .par_iter()
-        .map(|c| refine_one(a, b, &c.a_from_b, &quick, params, strict))
+        .map(|c| Refined {
+            beyond_votes: c.beyond_votes,
+            ..refine_one(a, b, &c.a_from_b, &quick, params, strict)
+        })
         .collect();
     // Most evidence first; refinement may bring two candidates to one pose: keep the better.
     refined.sort_by(|x, y| y.evidence().total_cmp(&x.evidence()));
     let mut distinct: Vec<Refined> = Vec::new();
     for r in refined {
-        if distinct
-            .iter()
-            .all(|k| d.distinct(&k.a_from_b, &r.a_from_b))
+        if let Some(k) = distinct
+            .iter_mut()
+            .find(|k| !d.distinct(&k.a_from_b, &r.a_from_b))
         {
+            k.beyond_votes &= r.beyond_votes;
+        } else {
             distinct.push(r);
         }
     }
+    // A pose only the full rotations found counts only with more support (multiple testing).
+    distinct.retain(|r| r.vouched(d));
     let acceptable = |r: &Refined| {
         r.check.violation_ratio() <= params.consistency.max_violation_ratio
             && r.check.agreeing_m() >= d.min_agreeing_m
@@ -586,6 +642,12 @@ fn origin_hidden(dst: &PreparedScan, dst_from_src: &Pose2) -> bool {
 }
 
 impl Refined {
+    /// Whether it may count: found among the strongest by votes, or supported enough for a pose
+    /// only the full rotations found.
+    fn vouched(&self, d: &DecisionParams) -> bool {
+        !self.beyond_votes || self.check.support() >= d.full_rotation_min_support
+    }
+
     /// True when the covariance's largest position and heading deviations are small.
     fn determined(&self, d: &DecisionParams) -> bool {
         let cov = self.covariance;
@@ -843,6 +905,7 @@ fn tested(
 ) -> Refined {
     Refined {
         a_from_b: r.a_from_b,
+        beyond_votes: false,
         check: check_consistency(a, b, &r.a_from_b, &params.consistency, strict),
         covariance: r.covariance,
         iterations: r.iterations,
@@ -866,6 +929,7 @@ mod tests {
         let s2 = position_std_m * position_std_m;
         Refined {
             a_from_b: Pose2::IDENTITY,
+            beyond_votes: false,
             check: Consistency {
                 b_in_a: tally,
                 a_in_b: tally,
@@ -949,6 +1013,7 @@ mod tests {
         let c = |x: f64, coarse_rank: f64| Candidate {
             a_from_b: Pose2::new(x, 0.0, 0.0),
             coarse_rank,
+            beyond_votes: false,
         };
         let scored = vec![
             c(0.0, 5.0), // 0.2 m from a stronger one: not distinct
@@ -962,8 +1027,36 @@ mod tests {
             .map(|c| c.coarse_rank)
             .collect();
         assert_eq!(kept, [10.0, 9.0, 3.1]);
-        let two = DecisionParams { refined: 2, ..d };
-        assert_eq!(keep_distinct(scored, &two).len(), 2);
+        let two = DecisionParams {
+            refined: 2,
+            ..d.clone()
+        };
+        assert_eq!(keep_distinct(scored.clone(), &two).len(), 2);
+        // Only the full rotations found 0.2 and 5.0; 0.0, found by votes too, vouches for 0.2.
+        let mut found = scored;
+        found[2].beyond_votes = true;
+        found[3].beyond_votes = true;
+        let beyond: Vec<bool> = keep_distinct(found, &d)
+            .iter()
+            .map(|c| c.beyond_votes)
+            .collect();
+        assert_eq!(beyond, [true, false, false]);
+    }
+
+    #[test]
+    fn a_pose_only_the_full_rotations_found_counts_only_with_more_support() {
+        let d = DecisionParams::default();
+        // Support 0.25 (5 m agreeing of 20 m tested) and 0.35 (7 m).
+        let weak = refined(10.0, 0.0, 0.01);
+        let strong = refined(14.0, 0.0, 0.01);
+        assert_eq!(d.full_rotation_min_support, 0.3);
+        assert!(weak.vouched(&d) && strong.vouched(&d));
+        let beyond = |r: Refined| Refined {
+            beyond_votes: true,
+            ..r
+        };
+        assert!(!beyond(weak).vouched(&d));
+        assert!(beyond(strong).vouched(&d));
     }
 
     /// Two prepared office scans (sensors 0 and 1, seed 3) and B's true pose in A's frame.
@@ -1018,6 +1111,7 @@ mod tests {
         let off = Pose2::new(truth.x + 0.2, truth.y, truth.theta);
         let answer = Refined {
             a_from_b: off,
+            beyond_votes: false,
             check: check_consistency(&a, &b, &off, &params.consistency, strict),
             covariance: Matrix3::from_diagonal(&Vector3::new(0.01, 1e-4, 1e-6)),
             iterations: 1,
