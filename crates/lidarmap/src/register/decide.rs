@@ -1,6 +1,7 @@
 //! Which hypothesis, and how sure: the shortlist, refinement and the confidence judgement.
 //!
-//! 1. **Shortlist.** The strongest hypotheses by votes are tested for free-space consistency
+//! 1. **Shortlist.** The strongest hypotheses by votes, and every hypothesis at the strongest
+//!    `full_rotations` rotations, are tested for free-space consistency
 //!    (§3.5) with a tolerance fit for an unrefined pose and ranked by the surface that agrees
 //!    minus the surface that contradicts; the first few *distinct* survivors (more than
 //!    `distinct_m` or `distinct_deg` apart) go on. One of the strongest that fails is aligned
@@ -11,7 +12,8 @@
 //! 2. **Refine** each survivor ([`refine`](super::refine)) and test it again, now at sensor-noise
 //!    tolerance: its support (the share of both scans' points that the other scan confirms), its
 //!    overlap and its violation ratio.
-//! 3. **Judge.** The best-supported consistent candidate is
+//! 3. **Judge.** A pose only the full rotations found (none of the strongest by votes refined to
+//!    it) counts only with `full_rotation_min_support`. The best-supported consistent candidate is
 //!    - `matched` when it has enough agreeing points, its pose is well determined (the
 //!      covariance's largest position and heading deviations are small: a bare corridor is not)
 //!      and no distinct consistent alternative comes within `ambiguity_ratio` of its evidence,
@@ -53,22 +55,27 @@ use serde::{Deserialize, Serialize};
 pub struct DecisionParams {
     /// Hypotheses tested for consistency, strongest votes first [-].
     pub scored: usize,
-    /// Every hypothesis at the strongest this many rotations (ranked by their strongest
-    /// hypothesis) is tested as well, however few votes it has: at the right rotation the true
-    /// translation's peak can rank in the middle of that rotation's peaks, behind crossings of
-    /// unrelated parallel walls (a simulated yujin-office pair at 23 % overlap: 26th of 48 at
-    /// the strongest rotation, 697th by votes) [-]. 0: by votes only.
-    pub full_rotations: usize,
-    /// A pose only that search found (no candidate from the `scored` strongest refined to it)
-    /// counts, as the answer or as an alternative, only with at least this support: the more
-    /// poses tested, the likelier one fits by chance (without it a 15.6 m shift at 9 % overlap
-    /// matched, support 0.22) [-].
-    pub full_rotation_min_support: f64,
     /// Of those, the strongest this many that fail the coarse test, each with at least 60 % of
     /// the strongest one's votes, are aligned briefly (a few ICP steps) and tested again: a vote
     /// peak can sit half a metre from the pose it stands for, far enough to put walls in the
     /// other sensor's free space [-].
     pub rescued: usize,
+    /// Every hypothesis at the strongest this many rotations (ranked by their strongest
+    /// hypothesis) is tested as well, however few votes it has: at the right rotation the true
+    /// translation's peak can rank in the middle of that rotation's peaks, behind crossings of
+    /// unrelated parallel walls (a simulated yujin-office pair at 23 % overlap: 26th of 48 at
+    /// the strongest rotation, 697th by votes) [-]. 0: by votes only. Not for a pair with a
+    /// tilted sensor: seeing only the walls near it (its farther beams end on the floor), it
+    /// fits elsewhere by chance too often (in the tilted 50-sensor maps about half the pairs it
+    /// added were wrong, and one site came out 9.6 m off).
+    pub full_rotations: usize,
+    /// A pose only that search found (no candidate from the `scored` strongest refined to it)
+    /// counts, as the answer or as an alternative, only when its evidence (surface agreeing
+    /// minus 10× surface in the other's free space) is at least this share of both scans'
+    /// surface: the more poses tested, the likelier one fits by chance (without it a 15.6 m
+    /// shift at 9 % overlap matched, support 0.22; with the support alone, a tilted pair 3 m off
+    /// with 0.67 m in free space, support 0.36) [-].
+    pub full_rotation_min_support: f64,
     /// Distinct consistent hypotheses refined, at most [-] …
     pub refined: usize,
     /// … each with at least this share of the strongest one's coarse evidence (surface agreeing
@@ -134,9 +141,9 @@ impl Default for DecisionParams {
     fn default() -> Self {
         Self {
             scored: 400,
+            rescued: 16,
             full_rotations: 3,
             full_rotation_min_support: 0.3,
-            rescued: 16,
             refined: 16,
             min_coarse_share: 0.3,
             distinct_m: 0.5,
@@ -381,10 +388,11 @@ pub(crate) fn shortlist(
     // Hypotheses come strongest votes first; `keep_distinct`'s stable sort keeps that order
     // among equals.
     // The strongest rotations (each hypothesis carries its rotation's θ exactly), tested in
-    // full beyond the strongest by votes.
+    // full beyond the strongest by votes; not for a tilted sensor.
+    let level = a.view.pitch_rad == 0.0 && b.view.pitch_rad == 0.0;
     let mut full: Vec<f64> = Vec::with_capacity(d.full_rotations);
     for h in hypotheses {
-        if full.len() >= d.full_rotations {
+        if !level || full.len() >= d.full_rotations {
             break;
         }
         if !full.contains(&h.a_from_b.theta) {
@@ -645,7 +653,8 @@ impl Refined {
     /// Whether it may count: found among the strongest by votes, or supported enough for a pose
     /// only the full rotations found.
     fn vouched(&self, d: &DecisionParams) -> bool {
-        !self.beyond_votes || self.check.support() >= d.full_rotation_min_support
+        let tested = self.check.b_in_a.tested_m + self.check.a_in_b.tested_m;
+        !self.beyond_votes || self.evidence() >= d.full_rotation_min_support * tested
     }
 
     /// True when the covariance's largest position and heading deviations are small.
@@ -1046,17 +1055,21 @@ mod tests {
     #[test]
     fn a_pose_only_the_full_rotations_found_counts_only_with_more_support() {
         let d = DecisionParams::default();
-        // Support 0.25 (5 m agreeing of 20 m tested) and 0.35 (7 m).
+        // Of 40 m tested: 10 m agreeing (evidence 0.25 of it), 14 m (0.35), and 14 m with
+        // 0.3 m in free space (14 − 10 × 0.3 = 11 m: 0.275, though its support is 0.35).
         let weak = refined(10.0, 0.0, 0.01);
         let strong = refined(14.0, 0.0, 0.01);
+        let stained = refined(14.0, 0.3, 0.01);
         assert_eq!(d.full_rotation_min_support, 0.3);
-        assert!(weak.vouched(&d) && strong.vouched(&d));
+        assert!([weak, strong, stained].iter().all(|r| r.vouched(&d)));
         let beyond = |r: Refined| Refined {
             beyond_votes: true,
             ..r
         };
         assert!(!beyond(weak).vouched(&d));
         assert!(beyond(strong).vouched(&d));
+        assert!((stained.check.support() - 0.35).abs() < 1e-12);
+        assert!(!beyond(stained).vouched(&d));
     }
 
     /// Two prepared office scans (sensors 0 and 1, seed 3) and B's true pose in A's frame.

@@ -51,6 +51,8 @@ pub struct View {
     pub bearing_step_rad: f64,
     /// Returns dropped as floor hits.
     pub floor_hits: usize,
+    /// The sensor's pitch, φ of eq. 16 [rad]: 0 for a level sensor.
+    pub pitch_rad: f64,
 }
 
 impl View {
@@ -105,6 +107,7 @@ impl View {
             max_range_m: scan.max_range_m(),
             bearing_step_rad,
             floor_hits,
+            pitch_rad: mount.pitch_rad,
         }
     }
 
