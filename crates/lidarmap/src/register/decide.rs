@@ -142,7 +142,7 @@ impl Default for DecisionParams {
         Self {
             scored: 400,
             rescued: 16,
-            full_rotations: 3,
+            full_rotations: 8,
             full_rotation_min_support: 0.3,
             refined: 16,
             min_coarse_share: 0.3,
