@@ -125,7 +125,7 @@ pub const COMMENTS: &[(&str, &str)] = &[
         "Every hypothesis at the strongest this many rotations (ranked by their strongest hypothesis) is tested as well, however few votes it has: at the right rotation the true translation's peak can rank in the middle of that rotation's peaks, behind crossings of unrelated parallel walls [-]. 0: by votes only. Not for a pair with a tilted sensor: seeing only the walls near it (its farther beams end on the floor), it fits elsewhere by chance too often.",
     ),
     (
-        "decision.full_rotation_min_support",
+        "decision.full_rotation_min_evidence",
         "A pose only that search found (no candidate from the `scored` strongest refined to it) counts, as the answer or as an alternative, only when its evidence (surface agreeing minus 10x surface in the other's free space) is at least this share of both scans' surface: the more poses tested, the likelier one fits by chance [-].",
     ),
     ("decision.refined", "Distinct consistent hypotheses refined, at most [-] …"),

@@ -13,7 +13,8 @@
 //!    tolerance: its support (the share of both scans' points that the other scan confirms), its
 //!    overlap and its violation ratio.
 //! 3. **Judge.** A pose only the full rotations found (none of the strongest by votes refined to
-//!    it) counts only with `full_rotation_min_support`. The best-supported consistent candidate is
+//!    it) counts only when its evidence is at least `full_rotation_min_evidence` of both scans'
+//!    surface. The best-supported consistent candidate is
 //!    - `matched` when it has enough agreeing points, its pose is well determined (the
 //!      covariance's largest position and heading deviations are small: a bare corridor is not)
 //!      and no distinct consistent alternative comes within `ambiguity_ratio` of its evidence,
@@ -75,7 +76,7 @@ pub struct DecisionParams {
     /// surface: the more poses tested, the likelier one fits by chance (without it a 15.6 m
     /// shift at 9 % overlap matched, support 0.22; with the support alone, a tilted pair 3 m off
     /// with 0.67 m in free space, support 0.36) [-].
-    pub full_rotation_min_support: f64,
+    pub full_rotation_min_evidence: f64,
     /// Distinct consistent hypotheses refined, at most [-] …
     pub refined: usize,
     /// … each with at least this share of the strongest one's coarse evidence (surface agreeing
@@ -143,7 +144,7 @@ impl Default for DecisionParams {
             scored: 400,
             rescued: 16,
             full_rotations: 8,
-            full_rotation_min_support: 0.3,
+            full_rotation_min_evidence: 0.3,
             refined: 16,
             min_coarse_share: 0.3,
             distinct_m: 0.5,
@@ -177,8 +178,8 @@ impl DecisionParams {
             1e6,
         )?;
         check_closed(
-            "decision.full_rotation_min_support",
-            self.full_rotation_min_support,
+            "decision.full_rotation_min_evidence",
+            self.full_rotation_min_evidence,
             0.0,
             1.0,
         )?;
@@ -385,8 +386,6 @@ pub(crate) fn shortlist(
         ..params.refine.clone()
     };
     let top_votes = hypotheses.first().map_or(0.0, |h| h.votes);
-    // Hypotheses come strongest votes first; `keep_distinct`'s stable sort keeps that order
-    // among equals.
     // The strongest rotations (each hypothesis carries its rotation's θ exactly), tested in
     // full beyond the strongest by votes; not for a tilted sensor.
     let level = a.view.pitch_rad == 0.0 && b.view.pitch_rad == 0.0;
@@ -399,6 +398,8 @@ pub(crate) fn shortlist(
             full.push(h.a_from_b.theta);
         }
     }
+    // Hypotheses come strongest votes first; `keep_distinct`'s stable sort keeps that order
+    // among equals.
     let scored: Vec<Candidate> = hypotheses
         .par_iter()
         .enumerate()
@@ -654,7 +655,7 @@ impl Refined {
     /// only the full rotations found.
     fn vouched(&self, d: &DecisionParams) -> bool {
         let tested = self.check.b_in_a.tested_m + self.check.a_in_b.tested_m;
-        !self.beyond_votes || self.evidence() >= d.full_rotation_min_support * tested
+        !self.beyond_votes || self.evidence() >= d.full_rotation_min_evidence * tested
     }
 
     /// True when the covariance's largest position and heading deviations are small.
@@ -1053,14 +1054,14 @@ mod tests {
     }
 
     #[test]
-    fn a_pose_only_the_full_rotations_found_counts_only_with_more_support() {
+    fn a_pose_only_the_full_rotations_found_counts_only_with_more_evidence() {
         let d = DecisionParams::default();
         // Of 40 m tested: 10 m agreeing (evidence 0.25 of it), 14 m (0.35), and 14 m with
         // 0.3 m in free space (14 − 10 × 0.3 = 11 m: 0.275, though its support is 0.35).
         let weak = refined(10.0, 0.0, 0.01);
         let strong = refined(14.0, 0.0, 0.01);
         let stained = refined(14.0, 0.3, 0.01);
-        assert_eq!(d.full_rotation_min_support, 0.3);
+        assert_eq!(d.full_rotation_min_evidence, 0.3);
         assert!([weak, strong, stained].iter().all(|r| r.vouched(&d)));
         let beyond = |r: Refined| Refined {
             beyond_votes: true,
