@@ -334,7 +334,7 @@ pub(super) fn cuts(
         let best = tree
             .iter()
             .copied()
-            .filter(|&k| count[k] > 0 && support[k] < outvoting * count[k])
+            .filter(|&k| count[k] > 0 && support[k] < outvoting.saturating_mul(count[k]))
             .map(|k| {
                 let below = subtree(forest, child(k));
                 let mut across: Vec<usize> = keep

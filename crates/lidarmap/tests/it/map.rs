@@ -1005,3 +1005,58 @@ fn benchmark_sites_overlap_and_are_reproducible() {
         None => assert_eq!(outcome.placed, 1),
     }
 }
+
+/// utexas-gdc-3-50 of `lidarmap bench map` (real floor map; skipped without the shared data):
+/// s11 and s12 contradict nothing at their true relative pose, but a wall s11 sees edge-on puts
+/// 0.7 m of s12 in its free space a centimetre or two from it. Dozens of pairs confirm every link
+/// between them, so the map keeps both, warns, and places all 50; cutting for that conflict (a
+/// bar no link meets) loses a group of right sensors.
+#[test]
+fn a_conflict_that_many_pairs_outvote_is_warned_about_and_cuts_nothing() {
+    use lidarmap::eval::{map_sites, MapSiteParams};
+    use rayon::prelude::*;
+    let Some(data) = crate::data_dir() else {
+        return;
+    };
+    let params = MapSiteParams {
+        sizes: vec![50],
+        worlds: vec!["utexas-gdc-3".into()],
+        ..MapSiteParams::default()
+    };
+    let sites = map_sites(Some(&data), &params);
+    let sim = &sites[0].sim;
+    let site_params = &sim.site.params;
+    let prepared: Vec<PreparedScan> = sim
+        .site
+        .sensors
+        .par_iter()
+        .zip(&sim.scans)
+        .map(|(s, scan)| prepare(scan, &s.mount(), &site_params.register))
+        .collect();
+    let pairs = register_pairs(&prepared, &site_params.register, &no_progress).unwrap();
+    let kept = assemble(&sim.site, &sim.scans, &prepared, &pairs, site_params).unwrap();
+    let errors = placement_errors(&kept.map, kept.reference, &sim.world_from_sensor);
+    assert!(
+        errors.iter().all(|e| e.is_some_and(|(dt, _)| dt < 0.3)),
+        "{errors:?}\n{}",
+        explain(&kept)
+    );
+    let warned = |r: &MapResult| {
+        r.warnings
+            .iter()
+            .any(|w| w.starts_with("s11 and s12 contradict each other"))
+    };
+    assert!(warned(&kept), "{}", explain(&kept));
+    let mut strict = site_params.clone();
+    strict.map.verify.outvoting_confirmations = 1_000_000_000;
+    let cut = assemble(&sim.site, &sim.scans, &prepared, &pairs, &strict).unwrap();
+    let placed = |r: &MapResult| {
+        r.map
+            .placements
+            .iter()
+            .filter(|p| p.world_from_sensor.is_some())
+            .count()
+    };
+    assert!(!warned(&cut));
+    assert!(placed(&cut) < 40, "{} placed", placed(&cut));
+}
