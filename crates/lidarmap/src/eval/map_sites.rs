@@ -22,16 +22,15 @@
 use crate::eval::real_map_worlds;
 use crate::geometry::Pose2;
 use crate::map::{
-    assemble, placement_errors, register_pairs, simulate_site, BuildError, SimulateOptions,
-    SimulatedSite, SiteParams,
+    assemble, placement_errors, prepare_scans, register_pairs, simulate_site, BuildError,
+    SimulateOptions, SimulatedSite, SiteParams,
 };
-use crate::register::{prepare, PreparedScan, Status};
+use crate::register::Status;
 use crate::sim::{
     place_wall_sensor, scan_overlap, simulate_scan, PlacementParams, Scenario, World, WorldKind,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use std::path::Path;
 use std::time::Instant;
 
@@ -230,13 +229,7 @@ pub fn run_map_site(
     // build_map's steps, timed apart: the pairs are the cost, the graph should be noise.
     params.validate()?;
     let started = Instant::now();
-    let prepared: Vec<PreparedScan> = sim
-        .site
-        .sensors
-        .par_iter()
-        .zip(&sim.scans)
-        .map(|(s, scan)| prepare(scan, &s.mount(), &params.register))
-        .collect();
+    let prepared = prepare_scans(&sim.site, &sim.scans, &params.register);
     let registrations = register_pairs(&prepared, &params.register, progress)?;
     let graph_started = Instant::now();
     let result = assemble(&sim.site, &sim.scans, &prepared, &registrations, params)?;

@@ -234,17 +234,22 @@ pub fn build_map(
             scans: scans.len(),
         });
     }
-    // 1. Prepare every scan once, with its mounting (eq. 16, floor removal §4.1, features §3.3).
-    let prepared: Vec<PreparedScan> = site
-        .sensors
-        .par_iter()
-        .zip(scans)
-        .map(|(s, scan)| prepare(scan, &s.mount(), &params.register))
-        .collect();
+    // 1. Prepare every scan once, with its mounting.
+    let prepared = prepare_scans(site, scans, &params.register);
     // 2. Register every pair in parallel.
     let registrations = register_pairs(&prepared, &params.register, progress)?;
     // 3.–7. The graph, the loop check, the tree, the optimisation, the placements.
     assemble(site, scans, &prepared, &registrations, params)
+}
+
+/// Step 1: every scan (in site order) prepared once with its sensor's mounting (eq. 16, floor
+/// removal §4.1, features §3.3), in parallel.
+pub fn prepare_scans(site: &Site, scans: &[Scan], params: &RegisterParams) -> Vec<PreparedScan> {
+    site.sensors
+        .par_iter()
+        .zip(scans)
+        .map(|(s, scan)| prepare(scan, &s.mount(), params))
+        .collect()
 }
 
 /// Registers every pair (a < b) of prepared scans in parallel, in the order (0, 1), (0, 2), …

@@ -15,8 +15,8 @@ pub mod tree;
 pub mod verify;
 
 pub use build::{
-    assemble, build_map, register_pairs, BuildError, MapParams, MapResult, PairRegistration,
-    PairReport, PairUse,
+    assemble, build_map, prepare_scans, register_pairs, BuildError, MapParams, MapResult,
+    PairRegistration, PairReport, PairUse,
 };
 pub use outputs::{write_outputs, OutputError, OUTPUT_FILES};
 pub use simulated::{

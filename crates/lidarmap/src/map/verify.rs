@@ -463,18 +463,11 @@ mod tests {
 
     #[test]
     fn true_poses_have_no_conflict_and_a_misplaced_sensor_has() {
-        use crate::map::{simulate_site, SimulateOptions};
-        use crate::register::prepare;
+        use crate::map::{prepare_scans, simulate_site, SimulateOptions};
         use crate::sim::WorldKind;
         let sim = simulate_site(&WorldKind::Floor.scenario(), &SimulateOptions::default());
         let register = RegisterParams::default();
-        let prepared: Vec<PreparedScan> = sim
-            .site
-            .sensors
-            .iter()
-            .zip(&sim.scans)
-            .map(|(s, scan)| prepare(scan, &s.mount(), &register))
-            .collect();
+        let prepared = prepare_scans(&sim.site, &sim.scans, &register);
         let params = VerifyParams::default();
         let mut verifier = Verifier::new(&prepared, &register, &params);
         let mut world: Vec<Option<Pose2>> =

@@ -10,10 +10,11 @@ use lidarmap::io::ply::read_ply;
 use lidarmap::map::outputs::PosesJson;
 use lidarmap::map::pose_graph::{check_cycles, CycleParams, Edge, EdgeUse};
 use lidarmap::map::{
-    assemble, build_map, load_site, parse_site, placement_errors, register_pairs, simulate_site,
-    write_outputs, MapResult, PairUse, SimulateOptions, SimulatedSite, Site, SiteError, TreePair,
+    assemble, build_map, load_site, parse_site, placement_errors, prepare_scans, register_pairs,
+    simulate_site, write_outputs, MapResult, PairUse, SimulateOptions, SimulatedSite, Site,
+    SiteError, TreePair,
 };
-use lidarmap::register::{prepare, PreparedScan, Status};
+use lidarmap::register::{PreparedScan, Status};
 use lidarmap::render::{sensor_colour, PngLayout};
 use lidarmap::scan::Scan;
 use lidarmap::sim::{Cell, Circle, MapMetadata, OccupancyGrid, Scenario, World, WorldKind};
@@ -302,13 +303,7 @@ fn office() -> &'static (
     REGISTERED.get_or_init(|| {
         let sim = simulate(&WorldKind::Office.scenario(), false);
         let params = &sim.site.params.register;
-        let prepared: Vec<_> = sim
-            .site
-            .sensors
-            .iter()
-            .zip(&sim.scans)
-            .map(|(s, scan)| prepare(scan, &s.mount(), params))
-            .collect();
+        let prepared = prepare_scans(&sim.site, &sim.scans, params);
         let registrations = register_pairs(&prepared, params, &no_progress).unwrap();
         (sim, prepared, registrations)
     })
@@ -1014,7 +1009,6 @@ fn benchmark_sites_overlap_and_are_reproducible() {
 #[test]
 fn a_conflict_that_many_pairs_outvote_is_warned_about_and_cuts_nothing() {
     use lidarmap::eval::{map_sites, MapSiteParams};
-    use rayon::prelude::*;
     let Some(data) = crate::data_dir() else {
         return;
     };
@@ -1026,13 +1020,7 @@ fn a_conflict_that_many_pairs_outvote_is_warned_about_and_cuts_nothing() {
     let sites = map_sites(Some(&data), &params);
     let sim = &sites[0].sim;
     let site_params = &sim.site.params;
-    let prepared: Vec<PreparedScan> = sim
-        .site
-        .sensors
-        .par_iter()
-        .zip(&sim.scans)
-        .map(|(s, scan)| prepare(scan, &s.mount(), &site_params.register))
-        .collect();
+    let prepared = prepare_scans(&sim.site, &sim.scans, &site_params.register);
     let pairs = register_pairs(&prepared, &site_params.register, &no_progress).unwrap();
     let kept = assemble(&sim.site, &sim.scans, &prepared, &pairs, site_params).unwrap();
     let errors = placement_errors(&kept.map, kept.reference, &sim.world_from_sensor);
