@@ -56,7 +56,7 @@ use super::pose_graph::{
 };
 use super::site::{Site, SiteParams};
 use super::tree::RootedForest;
-use super::verify::{cuts, Verifier, VerifyParams};
+use super::verify::{cuts, Conflict, Verifier, VerifyParams};
 use super::{MergedMap, Placement, SensorCloud};
 use crate::geometry::{Point, Pose2};
 use crate::io::occupancy::OccupancyParams;
@@ -324,19 +324,14 @@ pub fn assemble(
     if params.map.verify.enabled {
         let name = |i: usize| site.sensors[i].name.as_str();
         for c in verifier.test_all(&optimized.world_from_sensor).0 {
-            let other = if c.seer == c.a { c.b } else { c.a };
             warnings.push(format!(
-                "{} and {} contradict each other where the map puts them ({:.1} m of {}'s \
-                 surface where {} saw free space, {:.0} % of what it could see), but at least \
-                 {} pairs per conflict confirm every link between them, so both stay placed: \
-                 check what lies between them (a wall one of them sees edge-on, or something \
-                 moved between the scans)",
+                "{} and {} contradict each other where the map puts them: {}; but at least {} \
+                 pairs per conflict confirm every link between them, so both stay placed: check \
+                 what lies between them (a wall one of them sees edge-on, or something moved \
+                 between the scans)",
                 name(c.a),
                 name(c.b),
-                c.violate_m,
-                name(other),
-                name(c.seer),
-                100.0 * c.ratio,
+                conflict_text(site, &c),
                 params.map.verify.outvoting_confirmations,
             ));
         }
@@ -759,7 +754,6 @@ fn cuts_for_conflicts(
     optimized: &Optimized,
     outvoting: usize,
 ) -> Vec<(usize, String)> {
-    let name = |i: usize| site.sensors[i].name.as_str();
     let (conflicts, confirms) = verifier.test_all(&optimized.world_from_sensor);
     let n = site.sensors.len();
     let mut cut = Vec::new();
@@ -773,23 +767,31 @@ fn cuts_for_conflicts(
         &confirms,
         outvoting,
     ) {
-        let w = c.worst;
-        let other = if w.seer == w.a { w.b } else { w.a };
         let why = format!(
             "cut by the free-space check: it lies between {} pair{} of sensors that contradict \
-             each other, the worst {} with {:.1} m of its surface where {} saw free space \
-             ({:.0} % of what {} could see of it)",
+             each other, the worst {}",
             c.conflicts,
             if c.conflicts == 1 { "" } else { "s" },
-            name(other),
-            w.violate_m,
-            name(w.seer),
-            100.0 * w.ratio,
-            name(w.seer),
+            conflict_text(site, &c.worst),
         );
         cut.extend(c.edges.into_iter().map(|k| (k, why.clone())));
     }
     cut
+}
+
+/// "s12 with 0.7 m of its surface where s11 saw free space (13 % of what s11 could see of it)".
+fn conflict_text(site: &Site, c: &Conflict) -> String {
+    let name = |i: usize| site.sensors[i].name.as_str();
+    let other = if c.seer == c.a { c.b } else { c.a };
+    format!(
+        "{} with {:.1} m of its surface where {} saw free space ({:.0} % of what {} could see \
+         of it)",
+        name(other),
+        c.violate_m,
+        name(c.seer),
+        100.0 * c.ratio,
+        name(c.seer),
+    )
 }
 
 /// The matched pairs as pose-graph edges.

@@ -389,6 +389,20 @@ mod tests {
     use super::*;
     use crate::map::tree::tests::edge;
 
+    /// [`cuts`] of a tree hung from 0 over `n` sensors, at the default outvoting.
+    fn cuts_from_0(
+        n: usize,
+        edges: &[Edge],
+        tree: &[usize],
+        keep: &[usize],
+        conflicts: &[Conflict],
+        confirms: &[(usize, usize)],
+    ) -> Vec<Cut> {
+        let forest = RootedForest::new(n, edges, tree, 0);
+        let outvoting = VerifyParams::default().outvoting_confirmations;
+        cuts(edges, &forest, tree, keep, conflicts, confirms, outvoting)
+    }
+
     fn conflict(a: usize, b: usize) -> Conflict {
         Conflict {
             a,
@@ -422,15 +436,7 @@ mod tests {
             conflict(2, 4),
             conflict(0, 5),
         ];
-        let cuts = cuts(
-            &edges,
-            &RootedForest::new(6, &edges, &tree, 0),
-            &tree,
-            &keep,
-            &conflicts,
-            &[],
-            20,
-        );
+        let cuts = cuts_from_0(6, &edges, &tree, &keep, &conflicts, &[]);
         assert_eq!(cuts.len(), 1, "{cuts:?}");
         // Both 1 — 3 and 3 — 4 lie between all four; the tie goes to the split with less
         // confidence across it: 3 — 4 and the loop 2 — 4 (0.5) rather than 1 — 3 and 2 — 4 (0.9).
@@ -445,15 +451,7 @@ mod tests {
         let conflicts = [conflict(3, 5), conflict(0, 2), conflict(0, 6)];
         let mut edges = edges;
         edges.push(edge(6, 7, 0.5)); // 6 is not on the tree: its conflict is skipped
-        let cuts = cuts(
-            &edges,
-            &RootedForest::new(8, &edges, &tree, 0),
-            &tree,
-            &keep,
-            &conflicts,
-            &[],
-            20,
-        );
+        let cuts = cuts_from_0(8, &edges, &tree, &keep, &conflicts, &[]);
         let cut: Vec<Vec<usize>> = cuts.iter().map(|c| c.edges.clone()).collect();
         // Each the split with less confidence across: 3 — 4 with the loop 2 — 4 (0.5) rather
         // than 4 — 5 (0.8); then, 2 — 4 gone, 1 — 2 (0.8) rather than 0 — 1 (0.9).
@@ -544,27 +542,11 @@ mod tests {
         ];
         let confirms = [(2, 3), (3, 4), (2, 5), (4, 5)];
         // By conflicts alone the right link goes.
-        let by_count = cuts(
-            &edges,
-            &RootedForest::new(6, &edges, &tree, 0),
-            &tree,
-            &tree,
-            &conflicts,
-            &[],
-            20,
-        );
+        let by_count = cuts_from_0(6, &edges, &tree, &tree, &conflicts, &[]);
         assert_eq!(by_count[0].edges, vec![3], "{by_count:?}");
         assert_eq!(by_count[0].conflicts, 6);
         // Per confirmation: 6 / (2 + 1) across 3 — 4, 4 / (0 + 1) across the wrong link.
-        let by_blame = cuts(
-            &edges,
-            &RootedForest::new(6, &edges, &tree, 0),
-            &tree,
-            &tree,
-            &conflicts,
-            &confirms,
-            20,
-        );
+        let by_blame = cuts_from_0(6, &edges, &tree, &tree, &conflicts, &confirms);
         assert_eq!(by_blame[0].edges, vec![1], "{by_blame:?}");
         assert_eq!(by_blame[0].conflicts, 4);
     }

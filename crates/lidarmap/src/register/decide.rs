@@ -389,9 +389,10 @@ pub(crate) fn shortlist(
     // The strongest rotations (each hypothesis carries its rotation's θ exactly), tested in
     // full beyond the strongest by votes; not for a tilted sensor.
     let level = a.view.pitch_rad == 0.0 && b.view.pitch_rad == 0.0;
-    let mut full: Vec<f64> = Vec::with_capacity(d.full_rotations);
+    let wanted = if level { d.full_rotations } else { 0 };
+    let mut full: Vec<f64> = Vec::with_capacity(wanted);
     for h in hypotheses {
-        if !level || full.len() >= d.full_rotations {
+        if full.len() == wanted {
             break;
         }
         if !full.contains(&h.a_from_b.theta) {
@@ -522,7 +523,7 @@ pub(crate) fn judge(
             distinct.push(r);
         }
     }
-    // A pose only the full rotations found counts only with more support (multiple testing).
+    // A pose only the full rotations found counts only with more evidence (multiple testing).
     distinct.retain(|r| r.vouched(d));
     let acceptable = |r: &Refined| {
         r.check.violation_ratio() <= params.consistency.max_violation_ratio
@@ -651,8 +652,9 @@ fn origin_hidden(dst: &PreparedScan, dst_from_src: &Pose2) -> bool {
 }
 
 impl Refined {
-    /// Whether it may count: found among the strongest by votes, or supported enough for a pose
-    /// only the full rotations found.
+    /// Whether it may count: found among the strongest by votes, or, for a pose only the full
+    /// rotations found, with evidence of at least `full_rotation_min_evidence` of both scans'
+    /// surface.
     fn vouched(&self, d: &DecisionParams) -> bool {
         let tested = self.check.b_in_a.tested_m + self.check.a_in_b.tested_m;
         !self.beyond_votes || self.evidence() >= d.full_rotation_min_evidence * tested
