@@ -409,7 +409,10 @@ fn in_free_space(
         return false;
     }
     let half = (margin / r).min(1.0).asin();
-    let w = ((half / dst.view.bearing_step_rad.max(1e-6)).ceil() as usize).min(MAX_WINDOW_BEAMS);
+    // The ceiling by truncation (`ceil` is a library call on baseline x86-64): x ≥ 0.
+    let x = half / dst.view.bearing_step_rad.max(1e-6);
+    let w = x as usize;
+    let w = if (w as f64) < x { w + 1 } else { w }.min(MAX_WINDOW_BEAMS);
     if k < w || k + w >= n {
         return false;
     }

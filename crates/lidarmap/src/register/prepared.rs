@@ -39,6 +39,9 @@ pub struct PreparedScan {
     /// Per point, the smaller gap to its scan-order neighbours [m].
     pub spacing_m: Vec<f64>,
     point_of_beam: Vec<u32>,
+    /// Per beam, its point's coordinates, or infinities where it has none: the partner search
+    /// reads these contiguously and without a branch per beam.
+    beam_xy: Vec<[f64; 2]>,
     pub(crate) polar: PolarIndex,
     range_min: RangeMin,
     pub(crate) edge_grid: PointGrid,
@@ -53,6 +56,16 @@ impl PreparedScan {
         for (i, &beam) in view.beam_of_point.iter().enumerate() {
             point_of_beam[beam as usize] = i as u32;
         }
+        let beam_xy = point_of_beam
+            .iter()
+            .map(|&i| match i {
+                NO_POINT => [f64::INFINITY; 2],
+                i => {
+                    let p = view.points[i as usize];
+                    [p.x, p.y]
+                }
+            })
+            .collect();
         let polar = PolarIndex::new(&view);
         let range_min = RangeMin::new(&view.free_range_m);
         let edges: Vec<Point> = features.edge_points.iter().map(|e| e.p).collect();
@@ -63,6 +76,7 @@ impl PreparedScan {
             normals,
             spacing_m,
             point_of_beam,
+            beam_xy,
             polar,
             range_min,
             edge_grid,
@@ -96,17 +110,16 @@ impl PreparedScan {
     pub(crate) fn nearest_around(&self, k: usize, q: &Point) -> Option<(usize, f64)> {
         let lo = k.saturating_sub(PARTNER_WINDOW_BEAMS);
         let hi = (k + PARTNER_WINDOW_BEAMS + 1).min(self.point_of_beam.len());
-        let mut best: Option<(usize, f64)> = None;
-        for &i in &self.point_of_beam[lo..hi] {
-            if i == NO_POINT {
-                continue;
-            }
-            let d2 = (self.view.points[i as usize] - q).norm_squared();
-            if best.is_none_or(|(_, b)| d2 < b) {
-                best = Some((i as usize, d2));
+        // The first nearest, as a plain loop over the window would find it; a beam without a
+        // point is infinitely far.
+        let (mut nearest, mut best_d2) = (usize::MAX, f64::INFINITY);
+        for (b, xy) in self.beam_xy[lo..hi].iter().enumerate() {
+            let d2 = (xy[0] - q.x).powi(2) + (xy[1] - q.y).powi(2);
+            if d2 < best_d2 {
+                (nearest, best_d2) = (lo + b, d2);
             }
         }
-        best
+        (nearest != usize::MAX).then(|| (self.point_of_beam[nearest] as usize, best_d2))
     }
 }
 
