@@ -128,6 +128,10 @@ pub const COMMENTS: &[(&str, &str)] = &[
         "decision.full_rotation_min_evidence",
         "A pose only that search found (no candidate from the `scored` strongest refined to it) counts, as the answer or as an alternative, only when its evidence (surface agreeing minus 10x surface in the other's free space) is at least this share of both scans' surface: the more poses tested, the likelier one fits by chance [-].",
     ),
+    (
+        "decision.full_rotation_point_peaks",
+        "At each of those rotations, this many hypotheses more from point pairs (two points on a surface, their normals agreeing, vote for the translation that puts one on the other): where two scans share shelves, desks and door frames rather than walls long enough for a segment in both, line pairs and edge points miss the translation; they count as found by that search [-]. 0: none.",
+    ),
     ("decision.refined", "Distinct consistent hypotheses refined, at most [-] …"),
     ("decision.min_coarse_share", "… each with at least this share of the strongest one's coarse evidence (surface agreeing minus 3x surface contradicting, at the coarse tolerances) [-]."),
     ("decision.distinct_m", "Two poses farther apart than this are distinct [m] …"),

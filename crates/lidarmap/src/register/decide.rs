@@ -1,7 +1,8 @@
 //! Which hypothesis, and how sure: the shortlist, refinement and the confidence judgement.
 //!
 //! 1. **Shortlist.** The strongest hypotheses by votes, and every hypothesis at the strongest
-//!    `full_rotations` rotations, are tested for free-space consistency
+//!    `full_rotations` rotations (with `full_rotation_point_peaks` more per rotation from point
+//!    pairs, whose distinct survivors join at most four), are tested for free-space consistency
 //!    (§3.5) with a tolerance fit for an unrefined pose and ranked by the surface that agrees
 //!    minus the surface that contradicts; the first few *distinct* survivors (more than
 //!    `distinct_m` or `distinct_deg` apart) go on. One of the strongest that fails is aligned
@@ -42,7 +43,7 @@ use crate::params::{check_closed, check_range};
 use crate::register::consistency::{
     check_consistency, check_consistency_within, Consistency, Strictness,
 };
-use crate::register::hypotheses::Hypothesis;
+use crate::register::hypotheses::{point_pair_hypotheses, Hypothesis};
 use crate::register::prepared::PreparedScan;
 use crate::register::refine::{refine, RefineParams, Refinement};
 use crate::register::score::{match_score, ScoreScratch};
@@ -77,6 +78,12 @@ pub struct DecisionParams {
     /// shift at 9 % overlap matched, support 0.22; with the support alone, a tilted pair 3 m off
     /// with 0.67 m in free space, support 0.36) [-].
     pub full_rotation_min_evidence: f64,
+    /// At each of those rotations, this many hypotheses more from point pairs (two points on a
+    /// surface, their normals agreeing, vote for the translation that puts one on the other):
+    /// where two scans share shelves, desks and door frames rather than walls long enough for a
+    /// segment in both, line pairs and edge points miss the translation; they count as found by
+    /// that search [-]. 0: none.
+    pub full_rotation_point_peaks: usize,
     /// Distinct consistent hypotheses refined, at most [-] …
     pub refined: usize,
     /// … each with at least this share of the strongest one's coarse evidence (surface agreeing
@@ -145,6 +152,7 @@ impl Default for DecisionParams {
             rescued: 16,
             full_rotations: 8,
             full_rotation_min_evidence: 0.3,
+            full_rotation_point_peaks: 12,
             refined: 16,
             min_coarse_share: 0.3,
             distinct_m: 0.5,
@@ -182,6 +190,12 @@ impl DecisionParams {
             self.full_rotation_min_evidence,
             0.0,
             1.0,
+        )?;
+        check_closed(
+            "decision.full_rotation_point_peaks",
+            self.full_rotation_point_peaks as f64,
+            0.0,
+            1e4,
         )?;
         check_closed("decision.rescued", self.rescued as f64, 0.0, 1e7)?;
         check_range("decision.refined", self.refined as f64, 0.5, 1e4)?;
@@ -417,8 +431,38 @@ pub(crate) fn shortlist(
                 })
         })
         .collect();
-    keep_distinct(scored, d)
+    let mut kept = keep_distinct(scored, d);
+    // The point-pair family at the same rotations, where no line-pair or edge-point hypothesis
+    // of that rotation is within a cell; its distinct survivors join those kept, at most
+    // POINT_CANDIDATES of them, so that they never crowd out a candidate of the other families.
+    let cell = params.hypotheses.translation_cell_m;
+    let points =
+        point_pair_hypotheses(a, b, &full, d.full_rotation_point_peaks, &params.hypotheses);
+    let tested: Vec<Candidate> = points
+        .par_iter()
+        .filter(|p| {
+            !hypotheses.iter().any(|h| {
+                h.a_from_b.theta == p.a_from_b.theta
+                    && (h.a_from_b.translation() - p.a_from_b.translation()).norm() < cell
+            })
+        })
+        .filter_map(|p| test(&p.a_from_b))
+        .map(|c| Candidate {
+            beyond_votes: true,
+            ..c
+        })
+        .collect();
+    let extra: Vec<Candidate> = keep_distinct(tested, d)
+        .into_iter()
+        .filter(|c| kept.iter().all(|k| d.distinct(&k.a_from_b, &c.a_from_b)))
+        .take(POINT_CANDIDATES)
+        .collect();
+    kept.extend(extra);
+    kept
 }
+
+/// Distinct candidates the point-pair family adds to the shortlist, at most [-].
+const POINT_CANDIDATES: usize = 4;
 
 /// Iterations and points per scan of the brief alignment of a hypothesis that failed the coarse
 /// test.
@@ -1152,7 +1196,10 @@ mod tests {
     #[test]
     fn a_strong_hypothesis_half_a_metre_off_is_aligned_and_shortlisted() {
         let (a, b, truth) = office_pair();
-        let params = RegisterParams::default();
+        let mut params = RegisterParams::default();
+        // The point pairs at the hypothesis' rotation find the truth by themselves: off, to
+        // test the rescue alone.
+        params.decision.full_rotation_point_peaks = 0;
         // The truth moved 0.54 m and turned 1°, as a vote peak between two ridges can be.
         let off = truth * Pose2::new(-0.5, 0.2, 1f64.to_radians());
         let hypotheses = [Hypothesis {

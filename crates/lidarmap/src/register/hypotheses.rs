@@ -21,6 +21,10 @@
 //! 3. The grid is smoothed over 3×3 cells; its local maxima, refined to the weighted centroid,
 //!    are the hypotheses.
 //!
+//! A third family, not in the paper, votes the same way at the few rotations the shortlist tests
+//! in full ([`point_pair_hypotheses`]): pairs of surface points with agreeing normals, for scans
+//! whose common surfaces are too short or too differently split for segments to pair.
+//!
 //! Complexity per rotation: O(|LS_A|·|LS_B|·L/c + |EP_A|·|EP_B|) for slides of length L on cells
 //! of size c, plus O(cells) to clear and scan the grid; rotations run in parallel.
 
@@ -288,8 +292,10 @@ impl VoteGrid {
 
     #[inline]
     fn index(&self, t: &Vector) -> Option<usize> {
-        let x = ((t.x - self.origin.x) / self.cell).floor();
-        let y = ((t.y - self.origin.y) / self.cell).floor();
+        // Truncation is the floor for the non-negative values kept (and, unlike `floor`, needs
+        // no library call on the baseline x86-64 target).
+        let x = (t.x - self.origin.x) / self.cell;
+        let y = (t.y - self.origin.y) / self.cell;
         let side = self.side as f64;
         (x >= 0.0 && y >= 0.0 && x < side && y < side).then(|| y as usize * self.side + x as usize)
     }
@@ -390,13 +396,14 @@ fn vote_translations(
         }
     }
     grid.smooth();
-    peaks(grid, theta, params)
+    peaks(grid, theta, params.peaks_per_rotation, params.min_votes)
 }
 
-/// Local maxima of the 3×3-smoothed grid, strongest first, at their weighted centroids.
-fn peaks(grid: &VoteGrid, theta: f64, params: &HypothesisParams) -> Vec<Hypothesis> {
+/// Local maxima of the 3×3-smoothed grid, the strongest `count` with at least `min_votes`,
+/// strongest first, at their weighted centroids.
+fn peaks(grid: &VoteGrid, theta: f64, count: usize, min_votes: f64) -> Vec<Hypothesis> {
     let (v, smoothed) = (&grid.votes, &grid.smoothed);
-    let min_votes = params.min_votes as f32;
+    let min_votes = min_votes as f32;
     let mut found: Vec<(f32, usize)> = Vec::new();
     for &i in &grid.touched {
         let i = i as usize;
@@ -417,7 +424,7 @@ fn peaks(grid: &VoteGrid, theta: f64, params: &HypothesisParams) -> Vec<Hypothes
         }
     }
     found.sort_by(|p, q| q.0.total_cmp(&p.0).then(p.1.cmp(&q.1)));
-    found.truncate(params.peaks_per_rotation);
+    found.truncate(count);
     found
         .into_iter()
         .map(|(s, i)| {
@@ -433,4 +440,202 @@ fn peaks(grid: &VoteGrid, theta: f64, params: &HypothesisParams) -> Vec<Hypothes
             }
         })
         .collect()
+}
+
+/// Points per scan that vote in the point-pair family (evenly subsampled among those with a
+/// normal) [-].
+const POINT_VOTE_SAMPLES: usize = 200;
+/// Largest direction difference of two points' normals that vote together [deg].
+const POINT_VOTE_NORMAL_TOL_DEG: f64 = 15.0;
+/// Fewest votes (metres of surface, box-summed) of a point-pair hypothesis [m].
+const POINT_VOTE_MIN: f64 = 0.5;
+/// Most surface one voting point stands for [m].
+const MAX_POINT_WEIGHT_M: f64 = 0.25;
+
+/// The point-pair family: at each rotation in `thetas`, every pair of points (one per scan, both
+/// on a surface, their normals facing their sensors and agreeing within
+/// [`POINT_VOTE_NORMAL_TOL_DEG`] under the rotation) votes for the translation that puts one on
+/// the other, weighted by the surface the more finely spaced point stands for; the
+/// `per_rotation` strongest peaks of each rotation.
+///
+/// Where two scans share clutter (shelves, desks, door frames) rather than walls long enough for
+/// a segment in both, line pairs and edge points say nothing about the translation (a corner's
+/// edge point depends on the view), but the points on those surfaces still coincide.
+///
+/// Complexity per rotation: O(n·m·w) point pairs for n, m samples and w the share of B's normals
+/// within the tolerance's bins, plus the grid's peaks.
+pub(crate) fn point_pair_hypotheses(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    thetas: &[f64],
+    per_rotation: usize,
+    params: &HypothesisParams,
+) -> Vec<Hypothesis> {
+    if per_rotation == 0 || thetas.is_empty() {
+        return Vec::new();
+    }
+    let (sa, sb) = (NormalSamples::of(a), NormalSamples::of(b));
+    let extent = Extent::of(a, b);
+    let cos_tol = POINT_VOTE_NORMAL_TOL_DEG.to_radians().cos();
+    thetas
+        .par_iter()
+        .map_init(
+            || {
+                let moved: Vec<(Vector, Vector, f32)> = Vec::with_capacity(sb.points.len());
+                (VoteGrid::new(&extent, params.translation_cell_m), moved)
+            },
+            |(grid, moved), &theta| {
+                grid.clear();
+                let rot = Rotation::new(theta);
+                // B's samples turned into A's orientation: position, normal, weight.
+                moved.clear();
+                moved.extend(
+                    sb.points
+                        .iter()
+                        .zip(&sb.normal)
+                        .zip(&sb.weight)
+                        .map(|((p, n), &w)| (rot.apply(&p.coords), rot.apply(n), w)),
+                );
+                for ((pa, na), &wa) in sa.points.iter().zip(&sa.normal).zip(&sa.weight) {
+                    // B's normals that agree head at na − θ: the bins within the tolerance.
+                    let centre = sb.bin_of(na.y.atan2(na.x) - theta) as i64;
+                    for k in -1..=1 {
+                        let bin = (centre + k).rem_euclid(sb.bins as i64) as usize;
+                        for (pb, nb, wb) in &moved[sb.starts[bin]..sb.starts[bin + 1]] {
+                            if na.dot(nb) < cos_tol {
+                                continue;
+                            }
+                            if let Some(i) = grid.index(&(pa.coords - pb)) {
+                                grid.vote(i, wa.min(*wb));
+                            }
+                        }
+                    }
+                }
+                grid.smooth();
+                peaks(grid, theta, per_rotation, POINT_VOTE_MIN)
+            },
+        )
+        .flatten_iter()
+        .collect()
+}
+
+/// A scan's voting points: evenly subsampled among those with a normal, each with its unit normal
+/// (turned to face the sensor: the side of the surface it saw) and the surface it stands for,
+/// ordered by the normal's heading in bins of the tolerance's width.
+struct NormalSamples {
+    points: Vec<Point>,
+    normal: Vec<Vector>,
+    weight: Vec<f32>,
+    bins: usize,
+    /// Bin k holds samples `starts[k]..starts[k + 1]`.
+    starts: Vec<usize>,
+}
+
+impl NormalSamples {
+    fn of(scan: &PreparedScan) -> NormalSamples {
+        let with_normal: Vec<(usize, Vector)> = scan
+            .normals
+            .iter()
+            .enumerate()
+            .filter_map(|(i, n)| n.map(|n| (i, n)))
+            .collect();
+        let stride = with_normal.len().div_ceil(POINT_VOTE_SAMPLES).max(1);
+        // At least the tolerance wide, so that a bin and its two neighbours cover it.
+        let bins = (TAU / POINT_VOTE_NORMAL_TOL_DEG.to_radians()).floor() as usize;
+        let mut samples: Vec<(usize, Point, Vector, f32)> = with_normal
+            .iter()
+            .step_by(stride)
+            .map(|&(i, n)| {
+                let p = scan.view.points[i];
+                let n = if n.dot(&p.coords) > 0.0 { -n } else { n };
+                let w = stride as f64 * scan.spacing_m[i].min(MAX_POINT_WEIGHT_M);
+                (bin_of(n.y.atan2(n.x), bins), p, n, w as f32)
+            })
+            .collect();
+        samples.sort_by_key(|s| s.0);
+        let mut starts = vec![0; bins + 1];
+        for s in &samples {
+            starts[s.0 + 1] += 1;
+        }
+        for k in 0..bins {
+            starts[k + 1] += starts[k];
+        }
+        NormalSamples {
+            points: samples.iter().map(|s| s.1).collect(),
+            normal: samples.iter().map(|s| s.2).collect(),
+            weight: samples.iter().map(|s| s.3).collect(),
+            bins,
+            starts,
+        }
+    }
+
+    fn bin_of(&self, heading: f64) -> usize {
+        bin_of(heading, self.bins)
+    }
+}
+
+/// The bin of `heading` [rad] among `bins` equal ones over a turn.
+fn bin_of(heading: f64, bins: usize) -> usize {
+    ((heading.rem_euclid(TAU) * bins as f64 / TAU) as usize).min(bins - 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::register::{prepare, RegisterParams};
+    use crate::scan::Mount;
+    use crate::sim::{simulate_scan, Circle, SensorModel, World};
+    use rand::SeedableRng;
+
+    /// Two sensors a few metres apart among pillars 0.3 m across and nothing else: no segment.
+    fn pillars() -> (PreparedScan, PreparedScan, Pose2) {
+        let mut world = World::new();
+        for (x, y) in [
+            (2.0, 1.0),
+            (3.5, -1.5),
+            (5.0, 2.0),
+            (6.0, -0.5),
+            (4.0, 3.5),
+            (7.5, 1.5),
+        ] {
+            world.add_circle(Circle {
+                center: Point::new(x, y),
+                radius_m: 0.15,
+            });
+        }
+        let world_from_a = Pose2::new(0.0, 0.0, 0.0);
+        let world_from_b = Pose2::new(0.5, -2.5, 25f64.to_radians());
+        let model = SensorModel::utm30lx();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let a = simulate_scan(&world, &world_from_a, &model, &[], &mut rng);
+        let b = simulate_scan(&world, &world_from_b, &model, &[], &mut rng);
+        let params = RegisterParams::default();
+        (
+            prepare(&a, &Mount::LEVEL, &params),
+            prepare(&b, &Mount::LEVEL, &params),
+            world_from_a.inverse() * world_from_b,
+        )
+    }
+
+    #[test]
+    fn point_pairs_find_the_translation_where_no_segment_does() {
+        let (a, b, truth) = pillars();
+        assert!(a.features.segments.is_empty() && b.features.segments.is_empty());
+        let params = HypothesisParams::default();
+        let found = point_pair_hypotheses(&a, &b, &[truth.theta], 24, &params);
+        // Both sensors see the same sides of the pillars: the strongest peak is the truth, to a
+        // grid cell.
+        let best = found.first().expect("a peak");
+        let (dt, dr) = best.a_from_b.distance_to(&truth);
+        assert!(
+            dt < params.translation_cell_m && dr == 0.0,
+            "{best:?} against {truth:?}"
+        );
+        // Turned 29° the normals no longer agree where the points meet: nothing there.
+        let turned = point_pair_hypotheses(&a, &b, &[truth.theta + 0.5], 24, &params);
+        assert!(turned
+            .iter()
+            .all(|h| (h.a_from_b.translation() - truth.translation()).norm() > 0.5));
+        assert!(point_pair_hypotheses(&a, &b, &[truth.theta], 0, &params).is_empty());
+    }
 }

@@ -282,3 +282,38 @@ fn the_slide_search_finds_the_truth_a_corridor_pulled_the_refinement_from() {
     let found = error(&params);
     assert!(found < POSITION_TOL_M, "{found}");
 }
+
+/// A real pair the point-pair family alone finds: scans 77 and 9 of the Örebro log (the
+/// `bench carmen` pair at 55 % overlap; shared data, skipped without it). The two scans share a
+/// corridor's walls, split into segments at different places, and no line pair or edge point
+/// votes for the truth; point pairs do.
+#[test]
+fn a_real_corridor_pair_only_point_pairs_find_is_matched() {
+    let Some(data) = super::data_dir() else {
+        return;
+    };
+    let path = data.join("carmen-orebro/orebro-corrected.log.gz");
+    let scans = lidarmap::io::read_carmen(&path, &lidarmap::io::ReadOptions::default())
+        .expect("the Örebro log reads");
+    let (a, b) = (&scans[77], &scans[9]);
+    let truth = a.world_from_laser.inverse() * b.world_from_laser;
+    let register_with = |params: &RegisterParams| {
+        let pa = prepare(&a.scan, &Mount::LEVEL, params);
+        let pb = prepare(&b.scan, &Mount::LEVEL, params);
+        register(&pa, &pb, params).expect("valid parameters")
+    };
+    let params = RegisterParams::default();
+    let found = register_with(&params);
+    assert_eq!(found.status, Status::Matched, "{found:?}");
+    let (dt, dr) = found.a_from_b.unwrap().distance_to(&truth);
+    // The corrected poses are good to a few centimetres.
+    assert!(
+        dt < 0.1 && dr.to_degrees() < 1.0,
+        "off by {dt:.3} m, {:.2}°",
+        dr.to_degrees()
+    );
+    let mut without = params.clone();
+    without.decision.full_rotation_point_peaks = 0;
+    let missed = register_with(&without);
+    assert_eq!(missed.status, Status::NoMatch, "{missed:?}");
+}
