@@ -425,26 +425,9 @@ const MAX_WINDOW_BEAMS: usize = 256;
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::register::test_pairs::office_pair;
     use crate::register::{prepare, RegisterParams};
     use crate::scan::{Mount, Scan};
-    use crate::sim::{simulate_scan, SensorModel, WorldKind};
-    use rand::SeedableRng;
-
-    fn office_pair() -> (PreparedScan, PreparedScan, Pose2) {
-        let scenario = WorldKind::Office.scenario();
-        let model = SensorModel::utm30lx();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let (_, wa) = &scenario.sensors[0];
-        let (_, wb) = &scenario.sensors[1];
-        let a = simulate_scan(&scenario.world, wa, &model, &[], &mut rng);
-        let b = simulate_scan(&scenario.world, wb, &model, &[], &mut rng);
-        let params = RegisterParams::default();
-        (
-            prepare(&a, &Mount::LEVEL, &params),
-            prepare(&b, &Mount::LEVEL, &params),
-            wa.inverse() * *wb,
-        )
-    }
 
     #[test]
     fn a_floor_hit_bounds_free_space_as_far_as_the_floor() {

@@ -972,6 +972,7 @@ fn tested(
 mod tests {
     use super::*;
     use crate::register::consistency::Tally;
+    use crate::register::test_pairs::office_pair;
     use nalgebra::{Matrix3, Vector3};
 
     /// A refined candidate with `agree_m` of agreeing and `violate_m` of contradicting surface
@@ -1117,26 +1118,6 @@ mod tests {
         assert!(beyond(strong).vouched(&d));
         assert!((stained.check.support() - 0.35).abs() < 1e-12);
         assert!(!beyond(stained).vouched(&d));
-    }
-
-    /// Two prepared office scans (sensors 0 and 1, seed 3) and B's true pose in A's frame.
-    fn office_pair() -> (PreparedScan, PreparedScan, Pose2) {
-        use crate::register::prepare;
-        use crate::scan::Mount;
-        use crate::sim::{simulate_scan, SensorModel, WorldKind};
-        use rand::SeedableRng;
-        let scenario = WorldKind::Office.scenario();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let model = SensorModel::utm30lx();
-        let (world_from_a, world_from_b) = (scenario.sensors[0].1, scenario.sensors[1].1);
-        let scan_a = simulate_scan(&scenario.world, &world_from_a, &model, &[], &mut rng);
-        let scan_b = simulate_scan(&scenario.world, &world_from_b, &model, &[], &mut rng);
-        let params = RegisterParams::default();
-        (
-            prepare(&scan_a, &Mount::LEVEL, &params),
-            prepare(&scan_b, &Mount::LEVEL, &params),
-            world_from_a.inverse() * world_from_b,
-        )
     }
 
     #[test]

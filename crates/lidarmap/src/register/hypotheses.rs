@@ -582,10 +582,8 @@ fn bin_of(heading: f64, bins: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::register::{prepare, RegisterParams};
-    use crate::scan::Mount;
-    use crate::sim::{simulate_scan, Circle, SensorModel, World};
-    use rand::SeedableRng;
+    use crate::register::test_pairs::simulated_pair;
+    use crate::sim::{Circle, World};
 
     /// Two sensors a few metres apart among pillars 0.3 m across and nothing else: no segment.
     fn pillars() -> (PreparedScan, PreparedScan, Pose2) {
@@ -605,16 +603,7 @@ mod tests {
         }
         let world_from_a = Pose2::new(0.0, 0.0, 0.0);
         let world_from_b = Pose2::new(0.5, -2.5, 25f64.to_radians());
-        let model = SensorModel::utm30lx();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let a = simulate_scan(&world, &world_from_a, &model, &[], &mut rng);
-        let b = simulate_scan(&world, &world_from_b, &model, &[], &mut rng);
-        let params = RegisterParams::default();
-        (
-            prepare(&a, &Mount::LEVEL, &params),
-            prepare(&b, &Mount::LEVEL, &params),
-            world_from_a.inverse() * world_from_b,
-        )
+        simulated_pair(&world, &world_from_a, &world_from_b, 5)
     }
 
     #[test]

@@ -144,3 +144,44 @@ pub fn consistency_at(
     let strict = consistency::Strictness::strict(&params.consistency);
     consistency::check_consistency(a, b, a_from_b, &params.consistency, strict)
 }
+
+/// Simulated pairs for the registration stages' unit tests.
+#[cfg(test)]
+pub(crate) mod test_pairs {
+    use super::{prepare, PreparedScan, RegisterParams};
+    use crate::geometry::Pose2;
+    use crate::scan::Mount;
+    use crate::sim::{simulate_scan, SensorModel, World, WorldKind};
+    use rand::SeedableRng;
+
+    /// UTM-30LX-EW scans of `world` from two level sensors (one generator seeded with `seed`,
+    /// A's scan first), prepared with the defaults, and B's true pose in A's frame.
+    pub(crate) fn simulated_pair(
+        world: &World,
+        world_from_a: &Pose2,
+        world_from_b: &Pose2,
+        seed: u64,
+    ) -> (PreparedScan, PreparedScan, Pose2) {
+        let model = SensorModel::utm30lx();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let a = simulate_scan(world, world_from_a, &model, &[], &mut rng);
+        let b = simulate_scan(world, world_from_b, &model, &[], &mut rng);
+        let params = RegisterParams::default();
+        (
+            prepare(&a, &Mount::LEVEL, &params),
+            prepare(&b, &Mount::LEVEL, &params),
+            world_from_a.inverse() * *world_from_b,
+        )
+    }
+
+    /// The bundled office's sensors 0 and 1, seed 3.
+    pub(crate) fn office_pair() -> (PreparedScan, PreparedScan, Pose2) {
+        let scenario = WorldKind::Office.scenario();
+        simulated_pair(
+            &scenario.world,
+            &scenario.sensors[0].1,
+            &scenario.sensors[1].1,
+            3,
+        )
+    }
+}
