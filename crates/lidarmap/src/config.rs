@@ -130,7 +130,11 @@ pub const COMMENTS: &[(&str, &str)] = &[
     ),
     (
         "decision.full_rotation_point_peaks",
-        "At each of those rotations, this many hypotheses more from point pairs (two points on a surface, their normals agreeing, vote for the translation that puts one on the other): where two scans share shelves, desks and door frames rather than walls long enough for a segment in both, line pairs and edge points miss the translation; they count as found by that search [-]. 0: none.",
+        "At each of the strongest `point_rotations` rotations, this many hypotheses more from point pairs (two points on a surface, their normals agreeing, vote for the translation that puts one on the other): where two scans share shelves, desks and door frames rather than walls long enough for a segment in both, line pairs and edge points miss the translation; they count as found by the full rotations [-]. 0: none.",
+    ),
+    (
+        "decision.point_rotations",
+        "The rotations the point pairs vote at, the strongest first (ranked as the full rotations are); not for a pair with a tilted sensor [-].",
     ),
     ("decision.refined", "Distinct consistent hypotheses refined, at most [-] …"),
     ("decision.min_coarse_share", "… each with at least this share of the strongest one's coarse evidence (surface agreeing minus 3x surface contradicting, at the coarse tolerances) [-]."),

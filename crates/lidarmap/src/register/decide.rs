@@ -1,8 +1,9 @@
 //! Which hypothesis, and how sure: the shortlist, refinement and the confidence judgement.
 //!
 //! 1. **Shortlist.** The strongest hypotheses by votes, and every hypothesis at the strongest
-//!    `full_rotations` rotations (with `full_rotation_point_peaks` more per rotation from point
-//!    pairs, whose distinct survivors join at most four), are tested for free-space consistency
+//!    `full_rotations` rotations, and the `full_rotation_point_peaks` strongest point-pair
+//!    hypotheses at each of the strongest `point_rotations` (at most four distinct survivors
+//!    join), are tested for free-space consistency
 //!    (§3.5) with a tolerance fit for an unrefined pose and ranked by the surface that agrees
 //!    minus the surface that contradicts; the first few *distinct* survivors (more than
 //!    `distinct_m` or `distinct_deg` apart) go on. One of the strongest that fails is aligned
@@ -78,12 +79,15 @@ pub struct DecisionParams {
     /// shift at 9 % overlap matched, support 0.22; with the support alone, a tilted pair 3 m off
     /// with 0.67 m in free space, support 0.36) [-].
     pub full_rotation_min_evidence: f64,
-    /// At each of those rotations, this many hypotheses more from point pairs (two points on a
-    /// surface, their normals agreeing, vote for the translation that puts one on the other):
-    /// where two scans share shelves, desks and door frames rather than walls long enough for a
-    /// segment in both, line pairs and edge points miss the translation; they count as found by
-    /// that search [-]. 0: none.
+    /// At each of the strongest `point_rotations` rotations, this many hypotheses more from
+    /// point pairs (two points on a surface, their normals agreeing, vote for the translation that
+    /// puts one on the other): where two scans share shelves, desks and door frames rather than
+    /// walls long enough for a segment in both, line pairs and edge points miss the translation;
+    /// they count as found by the full rotations [-]. 0: none.
     pub full_rotation_point_peaks: usize,
+    /// The rotations the point pairs vote at, the strongest first (ranked as the full rotations
+    /// are); not for a pair with a tilted sensor [-].
+    pub point_rotations: usize,
     /// Distinct consistent hypotheses refined, at most [-] …
     pub refined: usize,
     /// … each with at least this share of the strongest one's coarse evidence (surface agreeing
@@ -153,6 +157,7 @@ impl Default for DecisionParams {
             full_rotations: 8,
             full_rotation_min_evidence: 0.3,
             full_rotation_point_peaks: 12,
+            point_rotations: 12,
             refined: 16,
             min_coarse_share: 0.3,
             distinct_m: 0.5,
@@ -196,6 +201,12 @@ impl DecisionParams {
             self.full_rotation_point_peaks as f64,
             0.0,
             1e4,
+        )?;
+        check_closed(
+            "decision.point_rotations",
+            self.point_rotations as f64,
+            0.0,
+            1e6,
         )?;
         check_closed("decision.rescued", self.rescued as f64, 0.0, 1e7)?;
         check_range("decision.refined", self.refined as f64, 0.5, 1e4)?;
@@ -403,16 +414,20 @@ pub(crate) fn shortlist(
     // The strongest rotations (each hypothesis carries its rotation's θ exactly), tested in
     // full beyond the strongest by votes; not for a tilted sensor.
     let level = a.view.pitch_rad == 0.0 && b.view.pitch_rad == 0.0;
-    let wanted = if level { d.full_rotations } else { 0 };
-    let mut full: Vec<f64> = Vec::with_capacity(wanted);
-    for h in hypotheses {
-        if full.len() == wanted {
-            break;
+    let strongest = |wanted: usize| {
+        let wanted = if level { wanted } else { 0 };
+        let mut thetas: Vec<f64> = Vec::with_capacity(wanted);
+        for h in hypotheses {
+            if thetas.len() == wanted {
+                break;
+            }
+            if !thetas.contains(&h.a_from_b.theta) {
+                thetas.push(h.a_from_b.theta);
+            }
         }
-        if !full.contains(&h.a_from_b.theta) {
-            full.push(h.a_from_b.theta);
-        }
-    }
+        thetas
+    };
+    let full = strongest(d.full_rotations);
     // Hypotheses come strongest votes first; `keep_distinct`'s stable sort keeps that order
     // among equals.
     let scored: Vec<Candidate> = hypotheses
@@ -432,12 +447,17 @@ pub(crate) fn shortlist(
         })
         .collect();
     let mut kept = keep_distinct(scored, d);
-    // The point-pair family at the same rotations, where no line-pair or edge-point hypothesis
+    // The point-pair family at the strongest rotations, where no line-pair or edge-point hypothesis
     // of that rotation is within a cell; its distinct survivors join those kept, at most
     // POINT_CANDIDATES of them, so that they never crowd out a candidate of the other families.
     let cell = params.hypotheses.translation_cell_m;
-    let points =
-        point_pair_hypotheses(a, b, &full, d.full_rotation_point_peaks, &params.hypotheses);
+    let points = point_pair_hypotheses(
+        a,
+        b,
+        &strongest(d.point_rotations),
+        d.full_rotation_point_peaks,
+        &params.hypotheses,
+    );
     let tested: Vec<Candidate> = points
         .par_iter()
         .filter(|p| {

@@ -283,37 +283,66 @@ fn the_slide_search_finds_the_truth_a_corridor_pulled_the_refinement_from() {
     assert!(found < POSITION_TOL_M, "{found}");
 }
 
+/// Scans `i` and `j` of a CARMEN log under the shared data, registered with `params`, and the
+/// truth from the log's corrected poses; `None` (skipped) without the data.
+fn carmen_pair(
+    log: &str,
+    i: usize,
+    j: usize,
+    params: &RegisterParams,
+) -> Option<(Registration, Pose2)> {
+    let path = super::data_dir()?.join(log);
+    let scans = lidarmap::io::read_carmen(&path, &lidarmap::io::ReadOptions::default())
+        .expect("the log reads");
+    let (a, b) = (&scans[i], &scans[j]);
+    let pa = prepare(&a.scan, &Mount::LEVEL, params);
+    let pb = prepare(&b.scan, &Mount::LEVEL, params);
+    let found = register(&pa, &pb, params).expect("valid parameters");
+    Some((found, a.world_from_laser.inverse() * b.world_from_laser))
+}
+
+/// Asserts a match within the corrected poses' few centimetres (10 cm, 1°).
+fn assert_matched_near(found: &Registration, truth: &Pose2) {
+    assert_eq!(found.status, Status::Matched, "{found:?}");
+    let (dt, dr) = found.a_from_b.unwrap().distance_to(truth);
+    assert!(
+        dt < 0.1 && dr.to_degrees() < 1.0,
+        "off by {dt:.3} m, {:.2}°",
+        dr.to_degrees()
+    );
+}
+
 /// A real pair the point-pair family alone finds: scans 77 and 9 of the Örebro log (the
 /// `bench carmen` pair at 55 % overlap; shared data, skipped without it). The two scans share a
 /// corridor's walls, split into segments at different places, and no line pair or edge point
 /// votes for the truth; point pairs do.
 #[test]
 fn a_real_corridor_pair_only_point_pairs_find_is_matched() {
-    let Some(data) = super::data_dir() else {
+    const LOG: &str = "carmen-orebro/orebro-corrected.log.gz";
+    let params = RegisterParams::default();
+    let Some((found, truth)) = carmen_pair(LOG, 77, 9, &params) else {
         return;
     };
-    let path = data.join("carmen-orebro/orebro-corrected.log.gz");
-    let scans = lidarmap::io::read_carmen(&path, &lidarmap::io::ReadOptions::default())
-        .expect("the Örebro log reads");
-    let (a, b) = (&scans[77], &scans[9]);
-    let truth = a.world_from_laser.inverse() * b.world_from_laser;
-    let register_with = |params: &RegisterParams| {
-        let pa = prepare(&a.scan, &Mount::LEVEL, params);
-        let pb = prepare(&b.scan, &Mount::LEVEL, params);
-        register(&pa, &pb, params).expect("valid parameters")
-    };
-    let params = RegisterParams::default();
-    let found = register_with(&params);
-    assert_eq!(found.status, Status::Matched, "{found:?}");
-    let (dt, dr) = found.a_from_b.unwrap().distance_to(&truth);
-    // The corrected poses are good to a few centimetres.
-    assert!(
-        dt < 0.1 && dr.to_degrees() < 1.0,
-        "off by {dt:.3} m, {:.2}°",
-        dr.to_degrees()
-    );
+    assert_matched_near(&found, &truth);
     let mut without = params.clone();
     without.decision.full_rotation_point_peaks = 0;
-    let missed = register_with(&without);
+    let (missed, _) = carmen_pair(LOG, 77, 9, &without).unwrap();
     assert_eq!(missed.status, Status::NoMatch, "{missed:?}");
+}
+
+/// Scans 155 and 467 of the Intel lab log (`bench carmen` #6, 36 % overlap: shared clutter more
+/// than walls): the point pairs find it at the 12 strongest rotations, not at the 8 tested in
+/// full.
+#[test]
+fn a_real_cluttered_pair_needs_the_point_pairs_beyond_the_full_rotations() {
+    const LOG: &str = "carmen-intel/intel-corrected.log.gz";
+    let params = RegisterParams::default();
+    let Some((found, truth)) = carmen_pair(LOG, 155, 467, &params) else {
+        return;
+    };
+    assert_matched_near(&found, &truth);
+    let mut fewer = params.clone();
+    fewer.decision.point_rotations = params.decision.full_rotations;
+    let (missed, _) = carmen_pair(LOG, 155, 467, &fewer).unwrap();
+    assert_ne!(missed.status, Status::Matched, "{missed:?}");
 }
