@@ -447,9 +447,10 @@ pub(crate) fn shortlist(
         })
         .collect();
     let mut kept = keep_distinct(scored, d);
-    // The point-pair family at the strongest rotations, where no line-pair or edge-point hypothesis
-    // of that rotation is within a cell; its distinct survivors join those kept, at most
-    // POINT_CANDIDATES of them, so that they never crowd out a candidate of the other families.
+    // The point-pair family at the strongest rotations, where no line-pair or edge-point
+    // hypothesis tested above is within a cell at that rotation; its distinct survivors join
+    // those kept, at most POINT_CANDIDATES of them, so that they never crowd out a candidate of
+    // the other families.
     let cell = params.hypotheses.translation_cell_m;
     let points = point_pair_hypotheses(
         a,
@@ -461,8 +462,9 @@ pub(crate) fn shortlist(
     let tested: Vec<Candidate> = points
         .par_iter()
         .filter(|p| {
-            !hypotheses.iter().any(|h| {
+            !hypotheses.iter().enumerate().any(|(i, h)| {
                 h.a_from_b.theta == p.a_from_b.theta
+                    && (i < d.scored || full.contains(&h.a_from_b.theta))
                     && (h.a_from_b.translation() - p.a_from_b.translation()).norm() < cell
             })
         })
