@@ -452,20 +452,30 @@ pub(crate) fn shortlist(
     // those kept, at most POINT_CANDIDATES of them, so that they never crowd out a candidate of
     // the other families.
     let cell = params.hypotheses.translation_cell_m;
+    let rotations = strongest(d.point_rotations);
     let points = point_pair_hypotheses(
         a,
         b,
-        &strongest(d.point_rotations),
+        &rotations,
         d.full_rotation_point_peaks,
         &params.hypotheses,
     );
+    // The translations tested above at those rotations.
+    let covered: Vec<Pose2> = hypotheses
+        .iter()
+        .enumerate()
+        .filter(|(i, h)| {
+            let theta = h.a_from_b.theta;
+            (*i < d.scored || full.contains(&theta)) && rotations.contains(&theta)
+        })
+        .map(|(_, h)| h.a_from_b)
+        .collect();
     let tested: Vec<Candidate> = points
         .par_iter()
         .filter(|p| {
-            !hypotheses.iter().enumerate().any(|(i, h)| {
-                h.a_from_b.theta == p.a_from_b.theta
-                    && (i < d.scored || full.contains(&h.a_from_b.theta))
-                    && (h.a_from_b.translation() - p.a_from_b.translation()).norm() < cell
+            !covered.iter().any(|h| {
+                h.theta == p.a_from_b.theta
+                    && (h.translation() - p.a_from_b.translation()).norm() < cell
             })
         })
         .filter_map(|p| test(&p.a_from_b))

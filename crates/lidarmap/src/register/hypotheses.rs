@@ -21,9 +21,9 @@
 //! 3. The grid is smoothed over 3×3 cells; its local maxima, refined to the weighted centroid,
 //!    are the hypotheses.
 //!
-//! A third family, not in the paper, votes the same way at the few rotations the shortlist tests
-//! in full ([`point_pair_hypotheses`]): pairs of surface points with agreeing normals, for scans
-//! whose common surfaces are too short or too differently split for segments to pair.
+//! A third family, not in the paper, votes the same way at the strongest few rotations the
+//! shortlist picks ([`point_pair_hypotheses`]): pairs of surface points with agreeing normals,
+//! for scans whose common surfaces are too short or too differently split for segments to pair.
 //!
 //! Complexity per rotation: O(|LS_A|·|LS_B|·L/c + |EP_A|·|EP_B|) for slides of length L on cells
 //! of size c, plus O(cells) to clear and scan the grid; rotations run in parallel.
@@ -496,9 +496,15 @@ pub(crate) fn point_pair_hypotheses(
                         .zip(&sb.weight)
                         .map(|((p, n), &w)| (rot.apply(&p.coords), rot.apply(n), w)),
                 );
-                for ((pa, na), &wa) in sa.points.iter().zip(&sa.normal).zip(&sa.weight) {
+                for (((pa, na), &wa), &heading) in sa
+                    .points
+                    .iter()
+                    .zip(&sa.normal)
+                    .zip(&sa.weight)
+                    .zip(&sa.heading)
+                {
                     // B's normals that agree head at na − θ: the bins within the tolerance.
-                    let centre = sb.bin_of(na.y.atan2(na.x) - theta) as i64;
+                    let centre = bin_of(heading - theta, sb.bins) as i64;
                     for k in -1..=1 {
                         let bin = (centre + k).rem_euclid(sb.bins as i64) as usize;
                         for (pb, nb, wb) in &moved[sb.starts[bin]..sb.starts[bin + 1]] {
@@ -520,11 +526,12 @@ pub(crate) fn point_pair_hypotheses(
 }
 
 /// A scan's voting points: evenly subsampled among those with a normal, each with its unit normal
-/// (turned to face the sensor: the side of the surface it saw) and the surface it stands for,
-/// ordered by the normal's heading in bins of the tolerance's width.
+/// (turned to face the sensor: the side of the surface it saw), that normal's heading and the
+/// surface it stands for, ordered by the heading in bins of the tolerance's width.
 struct NormalSamples {
     points: Vec<Point>,
     normal: Vec<Vector>,
+    heading: Vec<f64>,
     weight: Vec<f32>,
     bins: usize,
     /// Bin k holds samples `starts[k]..starts[k + 1]`.
@@ -542,14 +549,15 @@ impl NormalSamples {
         let stride = with_normal.len().div_ceil(POINT_VOTE_SAMPLES).max(1);
         // At least the tolerance wide, so that a bin and its two neighbours cover it.
         let bins = (TAU / POINT_VOTE_NORMAL_TOL_DEG.to_radians()).floor() as usize;
-        let mut samples: Vec<(usize, Point, Vector, f32)> = with_normal
+        let mut samples: Vec<(usize, Point, Vector, f64, f32)> = with_normal
             .iter()
             .step_by(stride)
             .map(|&(i, n)| {
                 let p = scan.view.points[i];
                 let n = if n.dot(&p.coords) > 0.0 { -n } else { n };
+                let heading = n.y.atan2(n.x);
                 let w = stride as f64 * scan.spacing_m[i].min(MAX_POINT_WEIGHT_M);
-                (bin_of(n.y.atan2(n.x), bins), p, n, w as f32)
+                (bin_of(heading, bins), p, n, heading, w as f32)
             })
             .collect();
         samples.sort_by_key(|s| s.0);
@@ -563,14 +571,11 @@ impl NormalSamples {
         NormalSamples {
             points: samples.iter().map(|s| s.1).collect(),
             normal: samples.iter().map(|s| s.2).collect(),
-            weight: samples.iter().map(|s| s.3).collect(),
+            heading: samples.iter().map(|s| s.3).collect(),
+            weight: samples.iter().map(|s| s.4).collect(),
             bins,
             starts,
         }
-    }
-
-    fn bin_of(&self, heading: f64) -> usize {
-        bin_of(heading, self.bins)
     }
 }
 
