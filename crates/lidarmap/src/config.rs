@@ -183,6 +183,10 @@ pub const COMMENTS: &[(&str, &str)] = &[
         "decision.scan_reach_m",
         "Where the answer's position is at least twice as uncertain along one direction as across it (a corridor), the evidence is sampled every 2 cm up to this far either side along it and the best sample refined with a 5 cm gate: a true pose's basin there can be too narrow for the slide search [m]. 0: no scan.",
     ),
+    (
+        "decision.rival_reach_m",
+        "Where the answer's position is at least twice as uncertain along one direction as across it, the evidence is also sampled every 5 cm from distinct_m out to this far either side along it; the best sample on each side, refined, that rivals the answer makes it ambiguous: down a corridor whose walls have a few small bumps the covariance can look pinned while a pose a metre along explains nearly as much [m]. 0: no rival scan.",
+    ),
     ("decision.alternatives", "Alternatives reported [-]."),
 ];
 

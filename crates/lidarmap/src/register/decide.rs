@@ -35,6 +35,12 @@
 //!    across it, the **evidence scan**: the strict evidence every 2 cm along it up to
 //!    `scan_reach_m` either side, the best sample refined with a 5 cm gate (a basin narrower
 //!    than the slide's starts are apart).
+//! 5. **Rival scan.** A `matched` answer whose position at its heading is at least twice as
+//!    uncertain along one direction as across it is sampled every 5 cm along that direction from
+//!    `distinct_m` out to `rival_reach_m` either side; a sample that rivals the answer (step 3's
+//!    test, in full) makes it `ambiguous` and is reported first among the alternatives. Along a
+//!    hall's walls a few small bumps make the covariance look pinned while a pose a metre along
+//!    explains nearly as much.
 //!
 //! A wrong `matched` is the worst outcome — a wrong map that looks right — so every doubt goes
 //! to `ambiguous` or `no_match`.
@@ -147,6 +153,12 @@ pub struct DecisionParams {
     /// and the best sample refined with a 5 cm gate: a true pose's basin there can be too narrow
     /// for the slide search [m]. 0: no scan.
     pub scan_reach_m: f64,
+    /// Where the answer's position is at least twice as uncertain along one direction as across
+    /// it, the evidence is also sampled every 5 cm from `distinct_m` out to this far either side
+    /// along it; the best sample on each side, refined, that rivals the answer makes it
+    /// ambiguous: down a corridor whose walls have a few small bumps the covariance can look
+    /// pinned while a pose a metre along explains nearly as much [m]. 0: no rival scan.
+    pub rival_reach_m: f64,
 }
 
 impl Default for DecisionParams {
@@ -176,6 +188,7 @@ impl Default for DecisionParams {
             slide_steps: 3,
             slide_step_m: 0.2,
             scan_reach_m: 0.4,
+            rival_reach_m: 3.0,
         }
     }
 }
@@ -256,7 +269,8 @@ impl DecisionParams {
         check_closed("decision.alternatives", self.alternatives as f64, 0.0, 1e4)?;
         check_closed("decision.slide_steps", self.slide_steps as f64, 0.0, 100.0)?;
         check_range("decision.slide_step_m", self.slide_step_m, 0.0, 10.0)?;
-        check_closed("decision.scan_reach_m", self.scan_reach_m, 0.0, 10.0)
+        check_closed("decision.scan_reach_m", self.scan_reach_m, 0.0, 10.0)?;
+        check_closed("decision.rival_reach_m", self.rival_reach_m, 0.0, 100.0)
     }
 
     fn distinct(&self, p: &Pose2, q: &Pose2) -> bool {
@@ -668,6 +682,15 @@ pub(crate) fn judge(
             .any(|r| d.distinct(&r.a_from_b, &best.a_from_b) && r.outexplains(&best, d))
             .then_some(Doubt::Rival)
     });
+    // 6. A matched answer along a corridor: a rival further along it (step 5 of the module
+    //    doc).
+    let along = if doubt.is_none() {
+        rival_along_weak_axis(a, b, &best, params, strict)
+    } else {
+        None
+    };
+    let doubt = doubt.or(along.map(|_| Doubt::Rival));
+    let others: Vec<&Refined> = along.iter().chain(others).collect();
     let status = if doubt.is_none() {
         Status::Matched
     } else {
@@ -789,27 +812,19 @@ impl Refined {
     /// The direction its position is least certain along (unit) and how many times larger the
     /// position deviation is along it than across it; `None` for a degenerate covariance.
     fn weak_axis(&self) -> Option<(nalgebra::Vector2<f64>, f64)> {
-        let eigen = self
-            .covariance
-            .fixed_view::<2, 2>(0, 0)
-            .into_owned()
-            .symmetric_eigen();
-        let (major, minor) = if eigen.eigenvalues[0] >= eigen.eigenvalues[1] {
-            (0, 1)
-        } else {
-            (1, 0)
-        };
-        let axis = eigen.eigenvectors.column(major).into_owned();
-        let (lmax, lmin) = (eigen.eigenvalues[major], eigen.eigenvalues[minor]);
-        if !(lmax.is_finite() && axis.iter().all(|v| v.is_finite())) {
-            return None;
+        weak_axis_of(self.covariance.fixed_view::<2, 2>(0, 0).into_owned())
+    }
+
+    /// As [`weak_axis`](Self::weak_axis), for the position at the answer's heading (the
+    /// covariance conditioned on θ): along a corridor the marginal's major axis can be the
+    /// lever arm of the heading's uncertainty instead of the corridor.
+    fn weak_axis_at_heading(&self) -> Option<(nalgebra::Vector2<f64>, f64)> {
+        let c = self.covariance;
+        if c[(2, 2)] <= 0.0 || !c[(2, 2)].is_finite() {
+            return self.weak_axis();
         }
-        let anisotropy = if lmin > 0.0 {
-            (lmax / lmin).sqrt()
-        } else {
-            f64::INFINITY
-        };
-        Some((axis, anisotropy))
+        let cross = c.fixed_view::<2, 1>(0, 2).into_owned();
+        weak_axis_of(c.fixed_view::<2, 2>(0, 0) - cross * cross.transpose() / c[(2, 2)])
     }
 
     /// Its pose moved `s` metres along `axis`, heading unchanged.
@@ -829,6 +844,28 @@ impl Refined {
             violation_ratio: self.check.violation_ratio(),
         }
     }
+}
+
+/// The direction a position covariance is largest along (unit) and how many times larger the
+/// deviation is along it than across it; `None` when it is not finite.
+fn weak_axis_of(position: nalgebra::Matrix2<f64>) -> Option<(nalgebra::Vector2<f64>, f64)> {
+    let eigen = position.symmetric_eigen();
+    let (major, minor) = if eigen.eigenvalues[0] >= eigen.eigenvalues[1] {
+        (0, 1)
+    } else {
+        (1, 0)
+    };
+    let axis = eigen.eigenvectors.column(major).into_owned();
+    let (lmax, lmin) = (eigen.eigenvalues[major], eigen.eigenvalues[minor]);
+    if !(lmax.is_finite() && axis.iter().all(|v| v.is_finite())) {
+        return None;
+    }
+    let anisotropy = if lmin > 0.0 {
+        (lmax / lmin).sqrt()
+    } else {
+        f64::INFINITY
+    };
+    Some((axis, anisotropy))
 }
 
 /// The slide search: narrow refinements started `slide_step_m`, 2·`slide_step_m`, … either
@@ -931,6 +968,69 @@ fn scan_weak_axis(
     let start = best.shifted(&axis, s_best);
     refined_if_better(a, b, best, &start, SCAN_GATE_M, params, strict)
 }
+
+/// The rival scan: where the answer's position is much less certain along one direction than
+/// across it at its heading, the evidence (on a subsample) at poses every `RIVAL_STEP_M` from
+/// `distinct_m` out to `decision.rival_reach_m` either side along it. The best sample on each
+/// side with at least `ambiguity_ratio` of the answer's sampled evidence is tested in full, and
+/// returned when it rivals the answer: the scans do not pin the pose to `distinct_m` along that
+/// direction, whatever the refinement's covariance says (it sees only the residuals near the
+/// answer).
+fn rival_along_weak_axis(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    best: &Refined,
+    params: &RegisterParams,
+    strict: Strictness,
+) -> Option<Refined> {
+    let d = &params.decision;
+    let (axis, anisotropy) = best.weak_axis_at_heading()?;
+    if d.rival_reach_m <= d.distinct_m || anisotropy < SCAN_ANISOTROPY {
+        return None;
+    }
+    let sample = Strictness {
+        max_points: SCAN_POINTS,
+        ..strict
+    };
+    let score = |s: f64| {
+        evidence_m(
+            &check_consistency(a, b, &best.shifted(&axis, s), &params.consistency, sample),
+            CONTRADICTION_WEIGHT,
+        )
+    };
+    let at_answer = score(0.0);
+    if at_answer <= 0.0 {
+        return None;
+    }
+    let first = (d.distinct_m / RIVAL_STEP_M).ceil() as i64;
+    let last = (d.rival_reach_m / RIVAL_STEP_M).floor() as i64;
+    [1.0, -1.0]
+        .par_iter()
+        .filter_map(|&side| {
+            let (s, e) = (first..=last)
+                .map(|k| {
+                    let s = side * k as f64 * RIVAL_STEP_M;
+                    (s, score(s))
+                })
+                .max_by(|x, y| x.1.total_cmp(&y.1).then(y.0.abs().total_cmp(&x.0.abs())))?;
+            if e < d.ambiguity_ratio * at_answer {
+                return None;
+            }
+            let a_from_b = best.shifted(&axis, s);
+            let shifted = Refined {
+                a_from_b,
+                check: check_consistency(a, b, &a_from_b, &params.consistency, strict),
+                iterations: 0,
+                ..*best
+            };
+
+            shifted.rivals(best, d).then_some(shifted)
+        })
+        .max_by(|x, y| x.evidence().total_cmp(&y.evidence()))
+}
+
+/// The rival scan's step [m].
+const RIVAL_STEP_M: f64 = 0.05;
 
 /// `start` refined in full with a first gate of `gate_m`, when that has more evidence than
 /// `best`; else `best`.
@@ -1204,6 +1304,74 @@ mod tests {
             ..answer
         };
         assert_eq!(scan_weak_axis(&a, &b, round, &params, strict).a_from_b, off);
+    }
+
+    /// The truth refined in full, with its strict test.
+    fn refined_truth(a: &PreparedScan, b: &PreparedScan, truth: &Pose2) -> Refined {
+        let params = RegisterParams::default();
+        let strict = Strictness::strict(&params.consistency);
+        refine_one(a, b, truth, &params.refine, &params, strict)
+    }
+
+    #[test]
+    fn a_corridor_pinned_only_by_a_shallow_recess_has_a_rival_along_it() {
+        // A corridor 2.4 m wide and 80 m long (its ends beyond the sensors' 30 m), with one
+        // recess 1 m wide and 5 cm deep in a wall: the recess' edges pin x to millimetres in the
+        // refinement's covariance, but the pose 0.5 m along the corridor explains nearly all the
+        // same surface and contradicts nothing.
+        use crate::geometry::Point;
+        let mut world = crate::sim::World::new();
+        world.add_polyline(&[
+            Point::new(-40.0, 1.2),
+            Point::new(1.0, 1.2),
+            Point::new(1.0, 1.25),
+            Point::new(2.0, 1.25),
+            Point::new(2.0, 1.2),
+            Point::new(40.0, 1.2),
+        ]);
+        world.add_segment(Point::new(-40.0, -1.2), Point::new(40.0, -1.2));
+        let (a, b, truth) = crate::register::test_pairs::simulated_pair(
+            &world,
+            &Pose2::new(0.0, -1.1, 90f64.to_radians()),
+            &Pose2::new(3.0, 1.1, -90f64.to_radians()),
+            5,
+        );
+        let params = RegisterParams::default();
+        let strict = Strictness::strict(&params.consistency);
+        let answer = refined_truth(&a, &b, &truth);
+        assert!(answer.determined(&params.decision), "{answer:?}");
+        let rival = rival_along_weak_axis(&a, &b, &answer, &params, strict)
+            .expect("a rival along the corridor");
+        // At the answer's heading and across-corridor position, at least `distinct_m` along (A
+        // faces across the corridor: in its frame the corridor runs along y).
+        let along = rival.a_from_b.y - answer.a_from_b.y;
+        let across = rival.a_from_b.x - answer.a_from_b.x;
+        assert!(
+            along.abs() > 0.49 && across.abs() < 0.01,
+            "{along} m along, {across} m across"
+        );
+        assert_eq!(rival.a_from_b.theta, answer.a_from_b.theta);
+        assert!(rival.rivals(&answer, &params.decision));
+        let mut off = params.clone();
+        off.decision.rival_reach_m = 0.0;
+        assert!(rival_along_weak_axis(&a, &b, &answer, &off, strict).is_none());
+    }
+
+    #[test]
+    fn a_room_pinned_by_its_walls_has_no_rival_along_any_axis() {
+        let (a, b, truth) = office_pair();
+        let params = RegisterParams::default();
+        let strict = Strictness::strict(&params.consistency);
+        let answer = refined_truth(&a, &b, &truth);
+        // Whatever direction the covariance names, a shift of half a metre or more in the office
+        // loses too much: forced anisotropic along x, then along y.
+        for (sx, sy) in [(0.01, 1e-4), (1e-4, 0.01)] {
+            let forced = Refined {
+                covariance: Matrix3::from_diagonal(&Vector3::new(sx, sy, 1e-6)),
+                ..answer
+            };
+            assert!(rival_along_weak_axis(&a, &b, &forced, &params, strict).is_none());
+        }
     }
 
     #[test]

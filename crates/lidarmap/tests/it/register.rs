@@ -1,7 +1,9 @@
 //! Simulate-and-recover tests of `register`, with fixed seeds.
 
 use lidarmap::geometry::Pose2;
-use lidarmap::register::{prepare, register, PreparedScan, RegisterParams, Registration, Status};
+use lidarmap::register::{
+    prepare, register, Doubt, PreparedScan, RegisterParams, Registration, Status,
+};
 use lidarmap::scan::{Mount, Scan};
 use lidarmap::sim::{simulate_scan, SensorModel, World, WorldKind};
 use proptest::prelude::*;
@@ -317,12 +319,21 @@ fn assert_matched_near(found: &Registration, truth: &Pose2) {
 /// corridor's walls, split into segments at different places, and no line pair or edge point
 /// votes for the truth; point pairs do.
 #[test]
-fn a_real_corridor_pair_only_point_pairs_find_is_matched() {
+fn a_real_corridor_pair_only_point_pairs_find_is_found() {
     const LOG: &str = "carmen-orebro/orebro-corrected.log.gz";
-    let params = RegisterParams::default();
-    let Some((found, truth)) = carmen_pair(LOG, 77, 9, &params) else {
+    let defaults = RegisterParams::default();
+    let Some((found, truth)) = carmen_pair(LOG, 77, 9, &defaults) else {
         return;
     };
+    // With every default the answer is the truth, but `ambiguous`: the rival scan finds the
+    // pose 0.75 m along the corridor explaining 92 % as much, contradicting nothing. Off here,
+    // to test the point pairs alone.
+    assert_eq!(found.status, Status::Ambiguous, "{found:?}");
+    let (dt, _) = found.a_from_b.unwrap().distance_to(&truth);
+    assert!(dt < 0.1, "{dt:.3} m off");
+    let mut params = defaults.clone();
+    params.decision.rival_reach_m = 0.0;
+    let (found, _) = carmen_pair(LOG, 77, 9, &params).unwrap();
     assert_matched_near(&found, &truth);
     let mut without = params.clone();
     without.decision.full_rotation_point_peaks = 0;
@@ -345,4 +356,32 @@ fn a_real_cluttered_pair_needs_the_point_pairs_beyond_the_full_rotations() {
     fewer.decision.point_rotations = params.decision.full_rotations;
     let (missed, _) = carmen_pair(LOG, 155, 467, &fewer).unwrap();
     assert_ne!(missed.status, Status::Matched, "{missed:?}");
+}
+
+/// Scans 3 and 59 of the Edmonton log (`bench carmen` #274, 34 % overlap): a hall's two long
+/// parallel walls with a few small bumps. The refinement's covariance calls the pose pinned,
+/// and without the rival scan a pose 1.1 m along the walls from the corrected one is
+/// `matched`; the scan finds a pose 0.5 m along that explains 87 % as much and contradicts
+/// nothing, and the answer is `ambiguous`.
+#[test]
+fn a_real_hall_pair_pinned_only_by_small_bumps_is_ambiguous() {
+    const LOG: &str = "carmen-edmonton/edmonton-corrected.log.gz";
+    let params = RegisterParams::default();
+    let Some((found, truth)) = carmen_pair(LOG, 3, 59, &params) else {
+        return;
+    };
+    assert_eq!(found.status, Status::Ambiguous, "{found:?}");
+    assert_eq!(found.doubt, Some(Doubt::Rival));
+    let answer = found.a_from_b.unwrap();
+    let rival = found.alternatives[0].a_from_b;
+    assert_eq!(
+        rival.theta, answer.theta,
+        "the rival is at the answer's heading"
+    );
+    let mut off = params.clone();
+    off.decision.rival_reach_m = 0.0;
+    let (plain, _) = carmen_pair(LOG, 3, 59, &off).unwrap();
+    assert_eq!(plain.status, Status::Matched, "{plain:?}");
+    let (dt, _) = plain.a_from_b.unwrap().distance_to(&truth);
+    assert!(dt > 0.3, "a wrong match without the scan: {dt:.3} m off");
 }
