@@ -187,6 +187,10 @@ pub const COMMENTS: &[(&str, &str)] = &[
         "decision.rival_reach_m",
         "Where the answer's position is at least twice as uncertain along one direction as across it, the evidence is also sampled every 5 cm from distinct_m out to this far either side along it; the best sample on each side, refined, that rivals the answer makes it ambiguous: down a corridor whose walls have a few small bumps the covariance can look pinned while a pose a metre along explains nearly as much [m]. 0: no rival scan.",
     ),
+    (
+        "decision.passer_by_m",
+        "A distinct alternative also makes the answer ambiguous when it would rival it but for passers-by: small objects (groups no longer than this end to end) in the other sensor's free space that the other scan does not confirm at the answer, forgiven in both. With people about, the pose that hides them in the other's shadow is cleaner than the truth and every twin. The forgiven rival must then contradict at most 0.1 m more than the answer and be acceptable by itself; only ever a doubt [m]. 0: off.",
+    ),
     ("decision.alternatives", "Alternatives reported [-]."),
 ];
 

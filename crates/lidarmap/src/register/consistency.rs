@@ -345,6 +345,76 @@ fn tally(
     Some(tally)
 }
 
+/// The surface of each scan in the other's free space at `a_from_b` that belongs to passers-by:
+/// small objects (groups, §3.3.1, bounded by range jumps on both sides, spanning at most
+/// `max_extent_m` end to end) that the other scan does not confirm at `reference` (at most half
+/// their points agree there: a pillar both sensors saw is no passer-by) [m]. Every point of
+/// those groups, at `strictness`'s tolerances; (B's points in A, A's points in B).
+pub(crate) fn passer_by_violations(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    a_from_b: &Pose2,
+    reference: &Pose2,
+    params: &ConsistencyParams,
+    strictness: Strictness,
+    max_extent_m: f64,
+) -> (f64, f64) {
+    let one_way = |dst, src, pose: &Pose2, at: &Pose2| {
+        passers_by_in_free_space(dst, src, pose, at, params, strictness, max_extent_m)
+    };
+    (
+        one_way(a, b, a_from_b, reference),
+        one_way(b, a, &a_from_b.inverse(), &reference.inverse()),
+    )
+}
+
+/// One direction of [`passer_by_violations`]: `src`'s points at `dst_from_src`, the
+/// confirmation at `dst_from_src_reference`.
+fn passers_by_in_free_space(
+    dst: &PreparedScan,
+    src: &PreparedScan,
+    dst_from_src: &Pose2,
+    dst_from_src_reference: &Pose2,
+    params: &ConsistencyParams,
+    strictness: Strictness,
+    max_extent_m: f64,
+) -> f64 {
+    let points = &src.view.points;
+    // Whether `src`'s point `idx`, moved by `pose`, agrees with `dst`, and whether it lies in
+    // `dst`'s free space.
+    let classify = |pose: &Pose2, idx: usize| {
+        let origin = Point::from(pose.translation());
+        let q = Point::from(pose.rotation().apply(&points[idx].coords) + pose.translation());
+        match dst.polar.beam(crate::geometry::fast_atan2(q.y, q.x)) {
+            Some(k) if agrees(dst, k, &q, &origin, strictness.agree_tol_m) => (true, false),
+            Some(k) => (
+                false,
+                in_free_space(dst, k, &q, strictness.free_margin_m, params),
+            ),
+            None => (false, false),
+        }
+    };
+    let mut surface = 0.0;
+    for g in &src.features.groups {
+        if (points[g.last] - points[g.first]).norm() > max_extent_m {
+            continue;
+        }
+        let n = g.last - g.first + 1;
+        let confirmed = (g.first..=g.last)
+            .filter(|&idx| classify(dst_from_src_reference, idx).0)
+            .count();
+        if 2 * confirmed > n {
+            continue;
+        }
+        for idx in g.first..=g.last {
+            if classify(dst_from_src, idx).1 {
+                surface += src.spacing_m[idx].min(MAX_POINT_SURFACE_M);
+            }
+        }
+    }
+    surface
+}
+
 /// True when `q` (in `dst`'s frame), measured by a sensor at `src_origin`, lies on a surface
 /// `dst` measured, seen from the same side.
 ///
@@ -428,6 +498,65 @@ mod tests {
     use crate::register::test_pairs::office_pair;
     use crate::register::{prepare, RegisterParams};
     use crate::scan::{Mount, Scan};
+
+    /// A 10 × 7 m room with a pillar 5 m out that both sensors see from the south, A and B on
+    /// the south wall 4 m apart facing north, and one person (a 0.2 m circle) in B's scan only;
+    /// prepared, with B's true pose in A's frame.
+    fn room_with_a_passer_by() -> (PreparedScan, PreparedScan, Pose2) {
+        use crate::sim::{Circle, World};
+        let mut world = World::new();
+        world.add_rectangle(Point::new(0.0, 0.0), Point::new(10.0, 7.0));
+        world.add_circle(Circle {
+            center: Point::new(5.0, 5.0),
+            radius_m: 0.15,
+        });
+        let person = Circle {
+            center: Point::new(5.0, 2.5),
+            radius_m: 0.2,
+        };
+        let north = std::f64::consts::FRAC_PI_2;
+        crate::register::test_pairs::simulated_pair_with_people(
+            &world,
+            &Pose2::new(3.0, 0.1, north),
+            &Pose2::new(7.0, 0.1, north),
+            (&[], &[person]),
+            4,
+        )
+    }
+
+    #[test]
+    fn a_passer_by_in_free_space_is_counted_and_a_pillar_both_saw_is_not() {
+        let (a, b, truth) = room_with_a_passer_by();
+        let params = ConsistencyParams::default();
+        let strict = Strictness::strict(&params);
+        let passers_by = |pose: &Pose2, reference: &Pose2| {
+            passer_by_violations(&a, &b, pose, reference, &params, strict, 0.5)
+        };
+        // At the truth: the person B saw stands where A saw through to the far wall; its
+        // visible arc (about 0.6 m of circumference, each point's surface capped) is counted,
+        // and nothing of A's in B's free space.
+        let (b_in_a, a_in_b) = passers_by(&truth, &truth);
+        assert!(b_in_a > 0.2 && b_in_a < 0.8, "{b_in_a}");
+        assert_eq!(a_in_b, 0.0);
+        // The whole test counts it among B's violations.
+        let check = check_consistency(&a, &b, &truth, &params, strict);
+        assert!(check.b_in_a.violate_m >= b_in_a - 1e-9);
+        // B moved 1 m west: its pillar lands in A's free space. Judged against the truth,
+        // where the pillar agrees, it is no passer-by; judged against the moved pose itself, it
+        // is one.
+        let moved = Pose2::new(truth.x, truth.y + 1.0, truth.theta);
+        let (confirmed, _) = passers_by(&moved, &truth);
+        let (unconfirmed, _) = passers_by(&moved, &moved);
+        assert!(
+            unconfirmed > confirmed + 0.1,
+            "{unconfirmed} against {confirmed}"
+        );
+        // Objects longer than the limit are never passers-by.
+        assert_eq!(
+            passer_by_violations(&a, &b, &truth, &truth, &params, strict, 0.1),
+            (0.0, 0.0)
+        );
+    }
 
     #[test]
     fn a_floor_hit_bounds_free_space_as_far_as_the_floor() {

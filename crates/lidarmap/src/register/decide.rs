@@ -22,9 +22,12 @@
 //!      and no distinct consistent alternative comes within `ambiguity_ratio` of its evidence,
 //!      with contradicted surface weighted 10× or `doubt_contradiction_weight` (an answer that
 //!      puts a metre of one scan in the other's free space is doubted when a cleaner pose
-//!      explains a fair part as much), and — once the slide search and the evidence scan
-//!      (step 4) have settled the answer — none at about its heading agrees on more surface
-//!      while contradicting at most `outexplained_max_violation_m`;
+//!      explains a fair part as much), none would but for passers-by (small objects within
+//!      `passer_by_m` that the other scan does not confirm at the answer, forgiven in both:
+//!      with people about, the pose that hides them is cleaner than the truth), and — once the
+//!      slide search and the evidence scan (step 4) have settled the answer — none at about its
+//!      heading agrees on more surface while contradicting at most
+//!      `outexplained_max_violation_m`;
 //!    - `ambiguous` when it is good but a distinct alternative is about as good (symmetric
 //!      corridors, repeated rooms) or its pose is not determined along some direction;
 //!    - `no_match` when nothing is consistent and supported enough.
@@ -48,7 +51,7 @@
 use crate::geometry::{angle_diff, Pose2};
 use crate::params::{check_closed, check_range};
 use crate::register::consistency::{
-    check_consistency, check_consistency_within, Consistency, Strictness,
+    check_consistency, check_consistency_within, passer_by_violations, Consistency, Strictness,
 };
 use crate::register::hypotheses::{point_pair_hypotheses, Hypothesis};
 use crate::register::prepared::PreparedScan;
@@ -159,6 +162,14 @@ pub struct DecisionParams {
     /// ambiguous: down a corridor whose walls have a few small bumps the covariance can look
     /// pinned while a pose a metre along explains nearly as much [m]. 0: no rival scan.
     pub rival_reach_m: f64,
+    /// A distinct alternative also makes the answer ambiguous when it would rival it but for
+    /// passers-by: small objects (groups no longer than this end to end) in the other sensor's
+    /// free space that the other scan does not confirm at the answer, forgiven in both. With
+    /// people about, the pose that hides them in the other's shadow is cleaner than the truth and
+    /// every twin (the periodic corridor with five people: 10 of 24 single-scan pairs were false
+    /// matches). The forgiven rival must then contradict at most 0.1 m more than the answer and
+    /// be acceptable by itself; only ever a doubt [m]. 0: off.
+    pub passer_by_m: f64,
 }
 
 impl Default for DecisionParams {
@@ -189,6 +200,7 @@ impl Default for DecisionParams {
             slide_step_m: 0.2,
             scan_reach_m: 0.4,
             rival_reach_m: 3.0,
+            passer_by_m: 0.5,
         }
     }
 }
@@ -270,7 +282,8 @@ impl DecisionParams {
         check_closed("decision.slide_steps", self.slide_steps as f64, 0.0, 100.0)?;
         check_range("decision.slide_step_m", self.slide_step_m, 0.0, 10.0)?;
         check_closed("decision.scan_reach_m", self.scan_reach_m, 0.0, 10.0)?;
-        check_closed("decision.rival_reach_m", self.rival_reach_m, 0.0, 100.0)
+        check_closed("decision.rival_reach_m", self.rival_reach_m, 0.0, 100.0)?;
+        check_closed("decision.passer_by_m", self.passer_by_m, 0.0, 10.0)
     }
 
     fn distinct(&self, p: &Pose2, q: &Pose2) -> bool {
@@ -654,7 +667,8 @@ pub(crate) fn judge(
         .iter()
         .filter(|r| d.distinct(&r.a_from_b, &best.a_from_b))
         .collect();
-    let rival = others.iter().any(|r| r.rivals(&best, d));
+    let rival = others.iter().any(|r| r.rivals(&best, d))
+        || rivals_but_for_passers_by(a, b, &best, &others, params, strict);
     // Two sensors that each sit behind a surface the other measured are in different spaces
     // unless much of what they saw agrees: back-to-back placements on either side of a wall, or
     // rooms alike, explain a little agreement too easily.
@@ -729,6 +743,67 @@ pub(crate) fn judge(
         },
     }
 }
+
+/// True when a distinct candidate rivals `best` once the surface of passers-by (small objects,
+/// groups no longer than `decision.passer_by_m` end to end, that the other scan does not
+/// confirm at `best`: a person, not a wall or a pillar) no longer counts as in the other's free
+/// space, for both: with people about, the pose that happens to hide them in the other's shadow is cleaner
+/// than the truth and every twin, and on the plain count nothing rivals it. Only ever a doubt:
+/// it makes answers `ambiguous`, never `matched`.
+fn rivals_but_for_passers_by(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    best: &Refined,
+    others: &[&Refined],
+    params: &RegisterParams,
+    strict: Strictness,
+) -> bool {
+    let d = &params.decision;
+    if d.passer_by_m <= 0.0 {
+        return false;
+    }
+    let forgiven = |r: &Refined| {
+        let (b_in_a, a_in_b) = passer_by_violations(
+            a,
+            b,
+            &r.a_from_b,
+            &best.a_from_b,
+            &params.consistency,
+            strict,
+            d.passer_by_m,
+        );
+        let mut check = r.check;
+        check.b_in_a.violate_m = (check.b_in_a.violate_m - b_in_a).max(0.0);
+        check.a_in_b.violate_m = (check.a_in_b.violate_m - a_in_b).max(0.0);
+        Refined { check, ..*r }
+    };
+    // Forgiving can only raise the answer's evidence: a candidate that agrees on less than the
+    // ratio of its plain evidence at the higher weight cannot rival it.
+    let floor = d.ambiguity_ratio
+        * evidence_m(
+            &best.check,
+            d.doubt_contradiction_weight.max(CONTRADICTION_WEIGHT),
+        );
+    let near: Vec<&&Refined> = others
+        .iter()
+        .filter(|r| r.check.violating_m() > 0.0 && r.check.agreeing_m() >= floor)
+        .collect();
+    if near.is_empty() {
+        return false;
+    }
+    let best = forgiven(best);
+    near.iter().any(|r| {
+        let r = forgiven(r);
+        r.check.violating_m() <= best.check.violating_m() + PASSER_BY_SLACK_M
+            && r.check.agreeing_m() >= d.min_agreeing_m
+            && r.check.support() >= d.min_support
+            && r.rivals(&best, d)
+    })
+}
+
+/// Surface in the other's free space, beyond the answer's, that a candidate rivalling it but for
+/// passers-by may keep once they are forgiven: noise, not a pillar [m].
+const PASSER_BY_SLACK_M: f64 = 0.1;
 
 /// Distance behind a measured surface beyond which a sensor's origin is hidden from the other [m]
 /// …
@@ -1372,6 +1447,38 @@ mod tests {
             };
             assert!(rival_along_weak_axis(&a, &b, &forced, &params, strict).is_none());
         }
+    }
+
+    #[test]
+    fn passers_by_make_a_periodic_corridors_twin_ambiguous() {
+        // The bundled periodic corridor (door recesses every 4 m), sensors 0 and 2, five people
+        // in each scan (seed 2). Without forgiving passers-by the answer is a twin 8.3 m off:
+        // the one pose that hides every person in the other sensor's shadow, so every other
+        // twin, the truth included, is dirtier by a person or two and none rivals it.
+        use crate::scan::Mount;
+        use crate::sim::{simulate_scan, People, SensorModel, WorldKind};
+        use rand::SeedableRng;
+        let scenario = WorldKind::SymmetricCorridor.scenario();
+        let (world_from_a, world_from_b) = (scenario.sensors[0].1, scenario.sensors[2].1);
+        let model = SensorModel::utm30lx();
+        let people = People::new(5, 0.2);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let crowd_a = people.sample(&scenario.world, &mut rng);
+        let a = simulate_scan(&scenario.world, &world_from_a, &model, &crowd_a, &mut rng);
+        let crowd_b = people.sample(&scenario.world, &mut rng);
+        let b = simulate_scan(&scenario.world, &world_from_b, &model, &crowd_b, &mut rng);
+        let mut params = RegisterParams::default();
+        let a = crate::register::prepare(&a, &Mount::LEVEL, &params);
+        let b = crate::register::prepare(&b, &Mount::LEVEL, &params);
+        let truth = world_from_a.inverse() * world_from_b;
+        let found = crate::register::register(&a, &b, &params).unwrap();
+        assert_eq!(found.status, Status::Ambiguous, "{found:?}");
+        assert_eq!(found.doubt, Some(Doubt::Rival));
+        params.decision.passer_by_m = 0.0;
+        let plain = crate::register::register(&a, &b, &params).unwrap();
+        assert_eq!(plain.status, Status::Matched, "{plain:?}");
+        let (dt, _) = plain.a_from_b.unwrap().distance_to(&truth);
+        assert!(dt > 4.0, "{dt} m");
     }
 
     #[test]

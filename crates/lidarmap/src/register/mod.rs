@@ -151,7 +151,7 @@ pub(crate) mod test_pairs {
     use super::{prepare, PreparedScan, RegisterParams};
     use crate::geometry::Pose2;
     use crate::scan::Mount;
-    use crate::sim::{simulate_scan, SensorModel, World, WorldKind};
+    use crate::sim::{simulate_scan, Circle, SensorModel, World, WorldKind};
     use rand::SeedableRng;
 
     /// UTM-30LX-EW scans of `world` from two level sensors (one generator seeded with `seed`,
@@ -162,10 +162,21 @@ pub(crate) mod test_pairs {
         world_from_b: &Pose2,
         seed: u64,
     ) -> (PreparedScan, PreparedScan, Pose2) {
+        simulated_pair_with_people(world, world_from_a, world_from_b, (&[], &[]), seed)
+    }
+
+    /// [`simulated_pair`] with people (circles) in A's scan and in B's.
+    pub(crate) fn simulated_pair_with_people(
+        world: &World,
+        world_from_a: &Pose2,
+        world_from_b: &Pose2,
+        people: (&[Circle], &[Circle]),
+        seed: u64,
+    ) -> (PreparedScan, PreparedScan, Pose2) {
         let model = SensorModel::utm30lx();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let a = simulate_scan(world, world_from_a, &model, &[], &mut rng);
-        let b = simulate_scan(world, world_from_b, &model, &[], &mut rng);
+        let a = simulate_scan(world, world_from_a, &model, people.0, &mut rng);
+        let b = simulate_scan(world, world_from_b, &model, people.1, &mut rng);
         let params = RegisterParams::default();
         (
             prepare(&a, &Mount::LEVEL, &params),
