@@ -185,7 +185,7 @@ pub const COMMENTS: &[(&str, &str)] = &[
     ),
     (
         "decision.rival_reach_m",
-        "Where the answer's position is at least twice as uncertain along one direction as across it, the evidence is also sampled every 5 cm from distinct_m out to this far either side along it; the best sample on each side, refined, that rivals the answer makes it ambiguous: down a corridor whose walls have a few small bumps the covariance can look pinned while a pose a metre along explains nearly as much [m]. 0: no rival scan.",
+        "Where the answer's position is at least twice as uncertain along one direction as across it, the evidence is also sampled every 5 cm from distinct_m out to this far either side along it; the best sample on each side, tested in full, that rivals the answer makes it ambiguous: down a corridor whose walls have a few small bumps the covariance can look pinned while a pose a metre along explains nearly as much [m]. 0: no rival scan.",
     ),
     (
         "decision.passer_by_m",

@@ -380,11 +380,14 @@ fn passers_by_in_free_space(
     max_extent_m: f64,
 ) -> f64 {
     let points = &src.view.points;
-    // Whether `src`'s point `idx`, moved by `pose`, agrees with `dst`, and whether it lies in
-    // `dst`'s free space.
-    let classify = |pose: &Pose2, idx: usize| {
-        let origin = Point::from(pose.translation());
-        let q = Point::from(pose.rotation().apply(&points[idx].coords) + pose.translation());
+    // Each pose's rotation, translation and source origin, computed once.
+    let frame = |pose: &Pose2| (pose.rotation(), pose.translation());
+    let (at_pose, at_reference) = (frame(dst_from_src), frame(dst_from_src_reference));
+    // Whether `src`'s point `idx`, moved into `dst`'s frame, agrees with `dst`, and whether it
+    // lies in `dst`'s free space.
+    let classify = |(rot, t): &(crate::geometry::Rotation, crate::geometry::Vector), idx: usize| {
+        let origin = Point::from(*t);
+        let q = Point::from(rot.apply(&points[idx].coords) + t);
         match dst.polar.beam(crate::geometry::fast_atan2(q.y, q.x)) {
             Some(k) if agrees(dst, k, &q, &origin, strictness.agree_tol_m) => (true, false),
             Some(k) => (
@@ -401,13 +404,13 @@ fn passers_by_in_free_space(
         }
         let n = g.last - g.first + 1;
         let confirmed = (g.first..=g.last)
-            .filter(|&idx| classify(dst_from_src_reference, idx).0)
+            .filter(|&idx| classify(&at_reference, idx).0)
             .count();
         if 2 * confirmed > n {
             continue;
         }
         for idx in g.first..=g.last {
-            if classify(dst_from_src, idx).1 {
+            if classify(&at_pose, idx).1 {
                 surface += src.spacing_m[idx].min(MAX_POINT_SURFACE_M);
             }
         }

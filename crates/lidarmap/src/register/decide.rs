@@ -158,7 +158,7 @@ pub struct DecisionParams {
     pub scan_reach_m: f64,
     /// Where the answer's position is at least twice as uncertain along one direction as across
     /// it, the evidence is also sampled every 5 cm from `distinct_m` out to this far either side
-    /// along it; the best sample on each side, refined, that rivals the answer makes it
+    /// along it; the best sample on each side, tested in full, that rivals the answer makes it
     /// ambiguous: down a corridor whose walls have a few small bumps the covariance can look
     /// pinned while a pose a metre along explains nearly as much [m]. 0: no rival scan.
     pub rival_reach_m: f64,
@@ -747,9 +747,9 @@ pub(crate) fn judge(
 /// True when a distinct candidate rivals `best` once the surface of passers-by (small objects,
 /// groups no longer than `decision.passer_by_m` end to end, that the other scan does not
 /// confirm at `best`: a person, not a wall or a pillar) no longer counts as in the other's free
-/// space, for both: with people about, the pose that happens to hide them in the other's shadow is cleaner
-/// than the truth and every twin, and on the plain count nothing rivals it. Only ever a doubt:
-/// it makes answers `ambiguous`, never `matched`.
+/// space, for both: with people about, the pose that happens to hide them in the other's shadow
+/// is cleaner than the truth and every twin, and on the plain count nothing rivals it. Only ever
+/// a doubt: it makes answers `ambiguous`, never `matched`.
 fn rivals_but_for_passers_by(
     a: &PreparedScan,
     b: &PreparedScan,
@@ -784,15 +784,15 @@ fn rivals_but_for_passers_by(
             &best.check,
             d.doubt_contradiction_weight.max(CONTRADICTION_WEIGHT),
         );
-    let near: Vec<&&Refined> = others
+    let mut near = others
         .iter()
         .filter(|r| r.check.violating_m() > 0.0 && r.check.agreeing_m() >= floor)
-        .collect();
-    if near.is_empty() {
+        .peekable();
+    if near.peek().is_none() {
         return false;
     }
     let best = forgiven(best);
-    near.iter().any(|r| {
+    near.any(|r| {
         let r = forgiven(r);
         r.check.violating_m() <= best.check.violating_m() + PASSER_BY_SLACK_M
             && r.check.agreeing_m() >= d.min_agreeing_m
@@ -1014,16 +1014,6 @@ fn scan_weak_axis(
     if reach <= 0.0 || anisotropy < SCAN_ANISOTROPY {
         return best;
     }
-    let sample = Strictness {
-        max_points: SCAN_POINTS,
-        ..strict
-    };
-    let score = |p: &Pose2| {
-        evidence_m(
-            &check_consistency(a, b, p, &params.consistency, sample),
-            CONTRADICTION_WEIGHT,
-        )
-    };
     // The answer itself is the sample at 0; on a tie the sample nearer it wins, so a shift
     // must do strictly better.
     let n = (reach / SCAN_STEP_M).round() as i64;
@@ -1031,9 +1021,12 @@ fn scan_weak_axis(
         .into_par_iter()
         .map(|k| {
             let s = k as f64 * SCAN_STEP_M;
-            (s, score(&best.shifted(&axis, s)))
+            (
+                s,
+                sampled_evidence(a, b, &best.shifted(&axis, s), params, strict),
+            )
         })
-        .max_by(|x, y| x.1.total_cmp(&y.1).then(y.0.abs().total_cmp(&x.0.abs())))
+        .max_by(more_evidence_then_nearer)
     else {
         return best;
     };
@@ -1063,16 +1056,7 @@ fn rival_along_weak_axis(
     if d.rival_reach_m <= d.distinct_m || anisotropy < SCAN_ANISOTROPY {
         return None;
     }
-    let sample = Strictness {
-        max_points: SCAN_POINTS,
-        ..strict
-    };
-    let score = |s: f64| {
-        evidence_m(
-            &check_consistency(a, b, &best.shifted(&axis, s), &params.consistency, sample),
-            CONTRADICTION_WEIGHT,
-        )
-    };
+    let score = |s: f64| sampled_evidence(a, b, &best.shifted(&axis, s), params, strict);
     let at_answer = score(0.0);
     if at_answer <= 0.0 {
         return None;
@@ -1087,7 +1071,7 @@ fn rival_along_weak_axis(
                     let s = side * k as f64 * RIVAL_STEP_M;
                     (s, score(s))
                 })
-                .max_by(|x, y| x.1.total_cmp(&y.1).then(y.0.abs().total_cmp(&x.0.abs())))?;
+                .max_by(more_evidence_then_nearer)?;
             if e < d.ambiguity_ratio * at_answer {
                 return None;
             }
@@ -1098,10 +1082,34 @@ fn rival_along_weak_axis(
                 iterations: 0,
                 ..*best
             };
-
             shifted.rivals(best, d).then_some(shifted)
         })
         .max_by(|x, y| x.evidence().total_cmp(&y.evidence()))
+}
+
+/// The evidence at `pose` (surface agreeing minus 10× surface contradicting) on a subsample of
+/// `SCAN_POINTS` points per scan, at `strict`'s tolerances: what the evidence and rival scans
+/// sample [m].
+fn sampled_evidence(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    pose: &Pose2,
+    params: &RegisterParams,
+    strict: Strictness,
+) -> f64 {
+    let sample = Strictness {
+        max_points: SCAN_POINTS,
+        ..strict
+    };
+    evidence_m(
+        &check_consistency(a, b, pose, &params.consistency, sample),
+        CONTRADICTION_WEIGHT,
+    )
+}
+
+/// Orders (shift, evidence) samples by evidence, and on a tie the one nearer the answer first.
+fn more_evidence_then_nearer(x: &(f64, f64), y: &(f64, f64)) -> std::cmp::Ordering {
+    x.1.total_cmp(&y.1).then(y.0.abs().total_cmp(&x.0.abs()))
 }
 
 /// The rival scan's step [m].

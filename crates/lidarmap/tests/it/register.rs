@@ -303,6 +303,22 @@ fn carmen_pair(
     Some((found, a.world_from_laser.inverse() * b.world_from_laser))
 }
 
+/// A real pair registered with the defaults and again with `change` made to them: (with the
+/// defaults, with the change, the truth); `None` without the shared data.
+fn carmen_pair_and_variant(
+    log: &str,
+    i: usize,
+    j: usize,
+    change: impl FnOnce(&mut RegisterParams),
+) -> Option<(Registration, Registration, Pose2)> {
+    let defaults = RegisterParams::default();
+    let (found, truth) = carmen_pair(log, i, j, &defaults)?;
+    let mut changed = defaults;
+    change(&mut changed);
+    let (variant, _) = carmen_pair(log, i, j, &changed)?;
+    Some((found, variant, truth))
+}
+
 /// Asserts a match within the corrected poses' few centimetres (10 cm, 1°).
 fn assert_matched_near(found: &Registration, truth: &Pose2) {
     assert_eq!(found.status, Status::Matched, "{found:?}");
@@ -321,8 +337,8 @@ fn assert_matched_near(found: &Registration, truth: &Pose2) {
 #[test]
 fn a_real_corridor_pair_only_point_pairs_find_is_found() {
     const LOG: &str = "carmen-orebro/orebro-corrected.log.gz";
-    let defaults = RegisterParams::default();
-    let Some((found, truth)) = carmen_pair(LOG, 77, 9, &defaults) else {
+    let no_scan = |p: &mut RegisterParams| p.decision.rival_reach_m = 0.0;
+    let Some((found, without_scan, truth)) = carmen_pair_and_variant(LOG, 77, 9, no_scan) else {
         return;
     };
     // With every default the answer is the truth, but `ambiguous`: the rival scan finds the
@@ -331,11 +347,9 @@ fn a_real_corridor_pair_only_point_pairs_find_is_found() {
     assert_eq!(found.status, Status::Ambiguous, "{found:?}");
     let (dt, _) = found.a_from_b.unwrap().distance_to(&truth);
     assert!(dt < 0.1, "{dt:.3} m off");
-    let mut params = defaults.clone();
-    params.decision.rival_reach_m = 0.0;
-    let (found, _) = carmen_pair(LOG, 77, 9, &params).unwrap();
-    assert_matched_near(&found, &truth);
-    let mut without = params.clone();
+    assert_matched_near(&without_scan, &truth);
+    let mut without = RegisterParams::default();
+    no_scan(&mut without);
     without.decision.full_rotation_point_peaks = 0;
     let (missed, _) = carmen_pair(LOG, 77, 9, &without).unwrap();
     assert_eq!(missed.status, Status::NoMatch, "{missed:?}");
@@ -346,15 +360,13 @@ fn a_real_corridor_pair_only_point_pairs_find_is_found() {
 /// full.
 #[test]
 fn a_real_cluttered_pair_needs_the_point_pairs_beyond_the_full_rotations() {
-    const LOG: &str = "carmen-intel/intel-corrected.log.gz";
-    let params = RegisterParams::default();
-    let Some((found, truth)) = carmen_pair(LOG, 155, 467, &params) else {
+    let fewer = |p: &mut RegisterParams| p.decision.point_rotations = p.decision.full_rotations;
+    let Some((found, missed, truth)) =
+        carmen_pair_and_variant("carmen-intel/intel-corrected.log.gz", 155, 467, fewer)
+    else {
         return;
     };
     assert_matched_near(&found, &truth);
-    let mut fewer = params.clone();
-    fewer.decision.point_rotations = params.decision.full_rotations;
-    let (missed, _) = carmen_pair(LOG, 155, 467, &fewer).unwrap();
     assert_ne!(missed.status, Status::Matched, "{missed:?}");
 }
 
@@ -365,9 +377,10 @@ fn a_real_cluttered_pair_needs_the_point_pairs_beyond_the_full_rotations() {
 /// nothing, and the answer is `ambiguous`.
 #[test]
 fn a_real_hall_pair_pinned_only_by_small_bumps_is_ambiguous() {
-    const LOG: &str = "carmen-edmonton/edmonton-corrected.log.gz";
-    let params = RegisterParams::default();
-    let Some((found, truth)) = carmen_pair(LOG, 3, 59, &params) else {
+    let no_scan = |p: &mut RegisterParams| p.decision.rival_reach_m = 0.0;
+    let Some((found, plain, truth)) =
+        carmen_pair_and_variant("carmen-edmonton/edmonton-corrected.log.gz", 3, 59, no_scan)
+    else {
         return;
     };
     assert_eq!(found.status, Status::Ambiguous, "{found:?}");
@@ -378,9 +391,6 @@ fn a_real_hall_pair_pinned_only_by_small_bumps_is_ambiguous() {
         rival.theta, answer.theta,
         "the rival is at the answer's heading"
     );
-    let mut off = params.clone();
-    off.decision.rival_reach_m = 0.0;
-    let (plain, _) = carmen_pair(LOG, 3, 59, &off).unwrap();
     assert_eq!(plain.status, Status::Matched, "{plain:?}");
     let (dt, _) = plain.a_from_b.unwrap().distance_to(&truth);
     assert!(dt > 0.3, "a wrong match without the scan: {dt:.3} m off");
