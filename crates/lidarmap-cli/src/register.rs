@@ -3,8 +3,9 @@
 use crate::common::{init_threads, load_params, parse_window, read_options};
 use anyhow::Context;
 use lidarmap::geometry::Pose2;
-use lidarmap::io::{read_scan, ReadOptions, ScanSelect};
+use lidarmap::io::{read_scan, write_atomic, ReadOptions, ScanSelect};
 use lidarmap::register::{prepare, register, Registration, Status};
+use lidarmap::render::pair_svg;
 use lidarmap::scan::{Mount, Scan};
 use serde::Serialize;
 use std::num::NonZeroUsize;
@@ -46,6 +47,11 @@ pub struct Args {
     /// Worker threads [default: all cores].
     #[arg(long, value_name = "N")]
     pub threads: Option<NonZeroUsize>,
+    /// Also draw the pair as SVG: both scans in A's frame at B's pose, the points in the other
+    /// sensor's free space ringed, the alternatives dashed (for no_match, B at the strongest
+    /// rejected candidate).
+    #[arg(long, value_name = "FILE")]
+    pub svg: Option<PathBuf>,
 }
 
 /// Reads both scans, registers B against A and prints the result.
@@ -62,12 +68,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let prepared_b = prepare(&b, &Mount::LEVEL, &params);
     let result = register(&prepared_a, &prepared_b, &params).context("registering B against A")?;
     let time_ms = started.elapsed().as_secs_f64() * 1e3;
+    if let Some(path) = &args.svg {
+        // The file's name, and which scan of it when one was chosen.
+        let name = |p: &Path, index: Option<usize>| {
+            let file = p
+                .file_name()
+                .map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into());
+            match index {
+                Some(i) => format!("{file} #{i}"),
+                None => file,
+            }
+        };
+        let names = [name(&args.a, args.index_a), name(&args.b, args.index_b)];
+        let svg = pair_svg(
+            &prepared_a,
+            &prepared_b,
+            &result,
+            [&names[0], &names[1]],
+            &params.consistency,
+        );
+        write_atomic(path, svg.as_bytes()).context("writing the SVG")?;
+    }
     if args.json {
         let json = serde_json::to_string(&JsonResult::new(&result, time_ms))
             .context("writing the result as JSON")?;
         println!("{json}");
     } else {
         print!("{}", summary(&result, time_ms));
+        if let Some(path) = &args.svg {
+            println!("picture:   {}", path.display());
+        }
     }
     Ok(())
 }

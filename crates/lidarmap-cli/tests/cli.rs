@@ -211,6 +211,43 @@ fn bench_export_writes_the_pairs_counted_against_and_each_reruns_to_its_listed_e
 }
 
 #[test]
+fn register_draws_the_pair_and_keeps_stdout_one_json_object() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b, _) = room_pair(dir.path());
+    let svg = dir.path().join("pair.svg");
+    let o = lidarmap(&[
+        "register",
+        path_str(&a),
+        path_str(&b),
+        "--json",
+        "--svg",
+        path_str(&svg),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "stderr: {}", stderr(&o));
+    let v: Value = serde_json::from_str(stdout(&o).trim()).expect("stdout is one JSON object");
+    assert_eq!(v["status"], "matched");
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
+    assert!(
+        text.contains("matched: B at ("),
+        "{}",
+        &text[..text.len().min(400)]
+    );
+    assert!(text.contains("A: a.csv") && text.contains("B: b.csv"));
+    // An SVG that cannot be written is a clear error, exit status 2, nothing on stdout.
+    let nowhere = dir.path().join("missing-dir").join("pair.svg");
+    let o = lidarmap(&[
+        "register",
+        path_str(&a),
+        path_str(&b),
+        "--svg",
+        path_str(&nowhere),
+    ]);
+    assert_bad_input(&o);
+    assert!(stderr(&o).contains("missing-dir"), "{}", stderr(&o));
+}
+
+#[test]
 fn register_summary_is_human_readable() {
     let dir = tempfile::tempdir().unwrap();
     let (a, b, _) = room_pair(dir.path());

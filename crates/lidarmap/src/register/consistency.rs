@@ -186,21 +186,23 @@ fn ratio(num: f64, den: f64) -> f64 {
 }
 
 /// How strict a test is: refined poses are held to the sensor's noise, hypotheses to their
-/// quantisation.
+/// quantisation; and which points' presence in the other's free space is forgiven.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Strictness {
+pub(crate) struct Strictness<'a> {
     pub agree_tol_m: f64,
     pub free_margin_m: f64,
     pub max_points: usize,
+    pub forgiven: Option<&'a PassersBy>,
 }
 
-impl Strictness {
+impl Strictness<'static> {
     /// For a refined pose: the sensor's noise, every point.
     pub fn strict(params: &ConsistencyParams) -> Self {
         Strictness {
             agree_tol_m: params.agree_tol_m,
             free_margin_m: params.free_margin_m,
             max_points: usize::MAX,
+            forgiven: None,
         }
     }
 
@@ -210,6 +212,17 @@ impl Strictness {
             agree_tol_m: params.coarse_agree_tol_m,
             free_margin_m: params.coarse_free_margin_m,
             max_points: params.coarse_points,
+            forgiven: None,
+        }
+    }
+}
+
+impl Strictness<'_> {
+    /// The same test with `passers_by` in the other's free space not counted against a pose.
+    pub fn forgiving(self, passers_by: &PassersBy) -> Strictness<'_> {
+        Strictness {
+            forgiven: Some(passers_by),
+            ..self
         }
     }
 }
@@ -223,9 +236,19 @@ pub(crate) fn check_consistency(
     strictness: Strictness,
 ) -> Consistency {
     let all = f64::INFINITY;
+    let (forgiven_a, forgiven_b) = forgiven_points(strictness);
     Consistency {
-        b_in_a: tally(a, b, a_from_b, params, strictness, all).unwrap_or_default(),
-        a_in_b: tally(b, a, &a_from_b.inverse(), params, strictness, all).unwrap_or_default(),
+        b_in_a: tally(a, b, a_from_b, params, strictness, forgiven_b, all).unwrap_or_default(),
+        a_in_b: tally(
+            b,
+            a,
+            &a_from_b.inverse(),
+            params,
+            strictness,
+            forgiven_a,
+            all,
+        )
+        .unwrap_or_default(),
     }
 }
 
@@ -241,17 +264,34 @@ pub(crate) fn check_consistency_within(
     strictness: Strictness,
     max_violation_ratio: f64,
 ) -> Option<Consistency> {
-    let b_in_a = tally(a, b, a_from_b, params, strictness, max_violation_ratio)?;
+    let (forgiven_a, forgiven_b) = forgiven_points(strictness);
+    let b_in_a = tally(
+        a,
+        b,
+        a_from_b,
+        params,
+        strictness,
+        forgiven_b,
+        max_violation_ratio,
+    )?;
     let a_in_b = tally(
         b,
         a,
         &a_from_b.inverse(),
         params,
         strictness,
+        forgiven_a,
         max_violation_ratio,
     )?;
     let c = Consistency { b_in_a, a_in_b };
     (c.violation_ratio() <= max_violation_ratio).then_some(c)
+}
+
+/// The per-point forgiveness masks of A's and B's points, empty where nothing is forgiven.
+fn forgiven_points<'a>(strictness: Strictness<'a>) -> (&'a [bool], &'a [bool]) {
+    strictness
+        .forgiven
+        .map_or((&[], &[]), |p| (p.a.as_slice(), p.b.as_slice()))
 }
 
 /// A step coprime with `m` near `m`/φ: walking 0, step, 2·step, … modulo `m` visits every index
@@ -282,13 +322,15 @@ const EXIT_CHECK_POINTS: usize = 16;
 
 /// Points of `src` moved by `dst_from_src` and tested against `dst`'s measurements; `None` once
 /// the violation ratio is certain to exceed `max_violation_ratio` (whatever the untested points
-/// turn out to be, the share of violations stays above it).
+/// turn out to be, the share of violations stays above it). A point marked in `forgiven` (per
+/// point of `src`, or empty) never counts as in `dst`'s free space.
 fn tally(
     dst: &PreparedScan,
     src: &PreparedScan,
     dst_from_src: &Pose2,
     params: &ConsistencyParams,
     strictness: Strictness,
+    forgiven: &[bool],
     max_violation_ratio: f64,
 ) -> Option<Tally> {
     let rot = dst_from_src.rotation();
@@ -319,12 +361,11 @@ fn tally(
         let q = Point::from(rot.apply(&src.view.points[idx].coords) + t);
         let s = surface(&src.spacing_m[idx]);
         done_m += s;
-        if let Some(k) = dst.polar.beam(crate::geometry::fast_atan2(q.y, q.x)) {
-            if agrees(dst, k, &q, &src_origin, strictness.agree_tol_m) {
-                tally.agree_m += s;
-            } else if in_free_space(dst, k, &q, strictness.free_margin_m, params) {
-                tally.violate_m += s;
-            }
+        let forgive = forgiven.get(idx).is_some_and(|&f| f);
+        match verdict(dst, &q, &src_origin, params, &strictness, forgive) {
+            Verdict::Agrees => tally.agree_m += s,
+            Verdict::Violates => tally.violate_m += s,
+            Verdict::Unknown => {}
         }
         if early_exit && i % EXIT_CHECK_POINTS == EXIT_CHECK_POINTS - 1 {
             // Certain: even if all the rest agrees, the share of violations stays too high.
@@ -345,77 +386,132 @@ fn tally(
     Some(tally)
 }
 
-/// The surface of each scan in the other's free space at `a_from_b` that belongs to passers-by:
-/// small objects (groups, §3.3.1, bounded by range jumps on both sides, spanning at most
-/// `max_extent_m` end to end) that the other scan does not confirm at `reference` (at most half
-/// their points agree there: a pillar both sensors saw is no passer-by) [m]. Every point of
-/// those groups, at `strictness`'s tolerances; (B's points in A, A's points in B).
-pub(crate) fn passer_by_violations(
+/// What the other scan says of one point at a pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// On a surface the other sensor measured.
+    Agrees,
+    /// In space the other sensor saw as empty.
+    Violates,
+    /// Neither: out of the other's view, behind what it measured, or near a surface.
+    Unknown,
+}
+
+/// Every point's verdict at `a_from_b`, at the tolerances for a refined pose (what the test of
+/// a refined pose counts, point by point): (B's points in A, A's points in B).
+pub fn point_verdicts(
     a: &PreparedScan,
     b: &PreparedScan,
     a_from_b: &Pose2,
-    reference: &Pose2,
     params: &ConsistencyParams,
-    strictness: Strictness,
-    max_extent_m: f64,
-) -> (f64, f64) {
-    let one_way = |dst, src, pose: &Pose2, at: &Pose2| {
-        passers_by_in_free_space(dst, src, pose, at, params, strictness, max_extent_m)
+) -> (Vec<Verdict>, Vec<Verdict>) {
+    let strictness = Strictness::strict(params);
+    let one_way = |dst: &PreparedScan, src: &PreparedScan, pose: &Pose2| {
+        let (rot, t) = (pose.rotation(), pose.translation());
+        let origin = Point::from(t);
+        src.view
+            .points
+            .iter()
+            .map(|p| {
+                let q = Point::from(rot.apply(&p.coords) + t);
+                verdict(dst, &q, &origin, params, &strictness, false)
+            })
+            .collect()
     };
-    (
-        one_way(a, b, a_from_b, reference),
-        one_way(b, a, &a_from_b.inverse(), &reference.inverse()),
-    )
+    (one_way(a, b, a_from_b), one_way(b, a, &a_from_b.inverse()))
 }
 
-/// One direction of [`passer_by_violations`]: `src`'s points at `dst_from_src`, the
-/// confirmation at `dst_from_src_reference`.
-fn passers_by_in_free_space(
+/// What `dst` says of `q` (in `dst`'s frame), measured by a sensor at `src_origin`: on a
+/// surface it measured, in its free space (never when `forgiven`), or neither.
+#[inline]
+fn verdict(
+    dst: &PreparedScan,
+    q: &Point,
+    src_origin: &Point,
+    params: &ConsistencyParams,
+    strictness: &Strictness,
+    forgiven: bool,
+) -> Verdict {
+    match dst.polar.beam(crate::geometry::fast_atan2(q.y, q.x)) {
+        Some(k) if agrees(dst, k, q, src_origin, strictness.agree_tol_m) => Verdict::Agrees,
+        Some(k) if !forgiven && in_free_space(dst, k, q, strictness.free_margin_m, params) => {
+            Verdict::Violates
+        }
+        _ => Verdict::Unknown,
+    }
+}
+
+/// Passers-by: per point of each scan, whether it belongs to a small object (a group, §3.3.1,
+/// bounded by range jumps on both sides, spanning at most `max_extent_m` end to end) that the
+/// other scan confirms at none of the reference poses (at most half its points agree at each).
+/// A pillar both sensors saw is confirmed at the true pose; a person who walked by is confirmed
+/// nowhere. The free-space test forgives them ([`Strictness::forgiving`]).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct PassersBy {
+    /// Per point of A.
+    a: Vec<bool>,
+    /// Per point of B.
+    b: Vec<bool>,
+}
+
+impl PassersBy {
+    /// The passers-by of both scans, judged at `references` (B's poses in A's frame), at
+    /// `strictness`'s agreement tolerance.
+    pub fn new(
+        a: &PreparedScan,
+        b: &PreparedScan,
+        references: &[Pose2],
+        strictness: Strictness,
+        max_extent_m: f64,
+    ) -> PassersBy {
+        let inverse: Vec<Pose2> = references.iter().map(Pose2::inverse).collect();
+        let tol = strictness.agree_tol_m;
+        PassersBy {
+            b: unconfirmed_small_objects(a, b, references, tol, max_extent_m),
+            a: unconfirmed_small_objects(b, a, &inverse, tol, max_extent_m),
+        }
+    }
+}
+
+/// One scan's half of [`PassersBy::new`]: `src`'s points, confirmed by `dst` at
+/// `dst_from_src_references`.
+fn unconfirmed_small_objects(
     dst: &PreparedScan,
     src: &PreparedScan,
-    dst_from_src: &Pose2,
-    dst_from_src_reference: &Pose2,
-    params: &ConsistencyParams,
-    strictness: Strictness,
+    dst_from_src_references: &[Pose2],
+    agree_tol_m: f64,
     max_extent_m: f64,
-) -> f64 {
+) -> Vec<bool> {
     let points = &src.view.points;
-    // Each pose's rotation, translation and source origin, computed once.
-    let frame = |pose: &Pose2| (pose.rotation(), pose.translation());
-    let (at_pose, at_reference) = (frame(dst_from_src), frame(dst_from_src_reference));
-    // Whether `src`'s point `idx`, moved into `dst`'s frame, agrees with `dst`, and whether it
-    // lies in `dst`'s free space.
-    let classify = |(rot, t): &(crate::geometry::Rotation, crate::geometry::Vector), idx: usize| {
-        let origin = Point::from(*t);
+    let mut forgiven = vec![false; points.len()];
+    // Each reference's rotation and translation, computed once.
+    let frames: Vec<_> = dst_from_src_references
+        .iter()
+        .map(|pose| (pose.rotation(), pose.translation()))
+        .collect();
+    let agrees_at = |(rot, t): &(crate::geometry::Rotation, crate::geometry::Vector),
+                     idx: usize| {
         let q = Point::from(rot.apply(&points[idx].coords) + t);
-        match dst.polar.beam(crate::geometry::fast_atan2(q.y, q.x)) {
-            Some(k) if agrees(dst, k, &q, &origin, strictness.agree_tol_m) => (true, false),
-            Some(k) => (
-                false,
-                in_free_space(dst, k, &q, strictness.free_margin_m, params),
-            ),
-            None => (false, false),
-        }
+        dst.polar
+            .beam(crate::geometry::fast_atan2(q.y, q.x))
+            .is_some_and(|k| agrees(dst, k, &q, &Point::from(*t), agree_tol_m))
     };
-    let mut surface = 0.0;
     for g in &src.features.groups {
         if (points[g.last] - points[g.first]).norm() > max_extent_m {
             continue;
         }
         let n = g.last - g.first + 1;
-        let confirmed = (g.first..=g.last)
-            .filter(|&idx| classify(&at_reference, idx).0)
-            .count();
-        if 2 * confirmed > n {
-            continue;
-        }
-        for idx in g.first..=g.last {
-            if classify(&at_pose, idx).1 {
-                surface += src.spacing_m[idx].min(MAX_POINT_SURFACE_M);
-            }
+        let confirmed = frames.iter().any(|frame| {
+            2 * (g.first..=g.last)
+                .filter(|&idx| agrees_at(frame, idx))
+                .count()
+                > n
+        });
+        if !confirmed {
+            forgiven[g.first..=g.last].fill(true);
         }
     }
-    surface
+    forgiven
 }
 
 /// True when `q` (in `dst`'s frame), measured by a sensor at `src_origin`, lies on a surface
@@ -528,37 +624,71 @@ mod tests {
     }
 
     #[test]
-    fn a_passer_by_in_free_space_is_counted_and_a_pillar_both_saw_is_not() {
+    fn a_passer_by_in_free_space_is_forgiven_and_a_pillar_both_saw_is_not() {
         let (a, b, truth) = room_with_a_passer_by();
         let params = ConsistencyParams::default();
         let strict = Strictness::strict(&params);
-        let passers_by = |pose: &Pose2, reference: &Pose2| {
-            passer_by_violations(&a, &b, pose, reference, &params, strict, 0.5)
+        // The surface of each scan in the other's free space at `pose` that is forgiven when
+        // the passers-by are judged at `references`: (B's in A, A's in B).
+        let forgiven = |pose: &Pose2, references: &[Pose2], max_extent_m: f64| {
+            let passers_by = PassersBy::new(&a, &b, references, strict, max_extent_m);
+            let plain = check_consistency(&a, &b, pose, &params, strict);
+            let forgiving = check_consistency(&a, &b, pose, &params, strict.forgiving(&passers_by));
+            (
+                plain.b_in_a.violate_m - forgiving.b_in_a.violate_m,
+                plain.a_in_b.violate_m - forgiving.a_in_b.violate_m,
+            )
         };
         // At the truth: the person B saw stands where A saw through to the far wall; its
-        // visible arc (about 0.6 m of circumference, each point's surface capped) is counted,
-        // and nothing of A's in B's free space.
-        let (b_in_a, a_in_b) = passers_by(&truth, &truth);
+        // visible arc (about 0.6 m of circumference, each point's surface capped) is forgiven,
+        // and nothing of A's was in B's free space.
+        let (b_in_a, a_in_b) = forgiven(&truth, &[truth], 0.5);
         assert!(b_in_a > 0.2 && b_in_a < 0.8, "{b_in_a}");
         assert_eq!(a_in_b, 0.0);
-        // The whole test counts it among B's violations.
-        let check = check_consistency(&a, &b, &truth, &params, strict);
-        assert!(check.b_in_a.violate_m >= b_in_a - 1e-9);
-        // B moved 1 m west: its pillar lands in A's free space. Judged against the truth,
-        // where the pillar agrees, it is no passer-by; judged against the moved pose itself, it
-        // is one.
+        // Nothing else is: forgiven, the truth is clean.
+        let passers_by = PassersBy::new(&a, &b, &[truth], strict, 0.5);
+        let check = check_consistency(&a, &b, &truth, &params, strict.forgiving(&passers_by));
+        assert_eq!(check.violating_m(), 0.0);
+        // B moved 1 m west: its pillar lands in A's free space. Judged against the truth (or
+        // against both poses), where the pillar agrees, it is no passer-by; judged against the
+        // moved pose alone, it is one.
         let moved = Pose2::new(truth.x, truth.y + 1.0, truth.theta);
-        let (confirmed, _) = passers_by(&moved, &truth);
-        let (unconfirmed, _) = passers_by(&moved, &moved);
+        let (confirmed, _) = forgiven(&moved, &[truth], 0.5);
+        let (confirmed_somewhere, _) = forgiven(&moved, &[moved, truth], 0.5);
+        let (unconfirmed, _) = forgiven(&moved, &[moved], 0.5);
+        assert_eq!(confirmed, confirmed_somewhere);
         assert!(
             unconfirmed > confirmed + 0.1,
             "{unconfirmed} against {confirmed}"
         );
         // Objects longer than the limit are never passers-by.
-        assert_eq!(
-            passer_by_violations(&a, &b, &truth, &truth, &params, strict, 0.1),
-            (0.0, 0.0)
-        );
+        assert_eq!(forgiven(&truth, &[truth], 0.1), (0.0, 0.0));
+    }
+
+    #[test]
+    fn point_verdicts_are_what_the_strict_test_counts() {
+        let (a, b, truth) = room_with_a_passer_by();
+        let params = ConsistencyParams::default();
+        // At the truth (the person in A's free space) and 0.3 m off (walls in free space too).
+        for pose in [truth, Pose2::new(truth.x + 0.3, truth.y, truth.theta)] {
+            let (b_in_a, a_in_b) = point_verdicts(&a, &b, &pose, &params);
+            let sum = |scan: &PreparedScan, verdicts: &[Verdict], of: Verdict| -> f64 {
+                verdicts
+                    .iter()
+                    .zip(&scan.spacing_m)
+                    .filter(|(v, _)| **v == of)
+                    .map(|(_, s)| s.min(MAX_POINT_SURFACE_M))
+                    .sum()
+            };
+            let check = check_consistency(&a, &b, &pose, &params, Strictness::strict(&params));
+            assert!(check.violating_m() > 0.1, "{check:?}");
+            for (tally, scan, verdicts) in
+                [(check.b_in_a, &b, &b_in_a), (check.a_in_b, &a, &a_in_b)]
+            {
+                assert!((tally.agree_m - sum(scan, verdicts, Verdict::Agrees)).abs() < 1e-9);
+                assert!((tally.violate_m - sum(scan, verdicts, Verdict::Violates)).abs() < 1e-9);
+            }
+        }
     }
 
     #[test]

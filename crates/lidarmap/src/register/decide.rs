@@ -51,7 +51,7 @@
 use crate::geometry::{angle_diff, Pose2};
 use crate::params::{check_closed, check_range};
 use crate::register::consistency::{
-    check_consistency, check_consistency_within, passer_by_violations, Consistency, Strictness,
+    check_consistency, check_consistency_within, Consistency, PassersBy, Strictness,
 };
 use crate::register::hypotheses::{point_pair_hypotheses, Hypothesis};
 use crate::register::prepared::PreparedScan;
@@ -762,21 +762,6 @@ fn rivals_but_for_passers_by(
     if d.passer_by_m <= 0.0 {
         return false;
     }
-    let forgiven = |r: &Refined| {
-        let (b_in_a, a_in_b) = passer_by_violations(
-            a,
-            b,
-            &r.a_from_b,
-            &best.a_from_b,
-            &params.consistency,
-            strict,
-            d.passer_by_m,
-        );
-        let mut check = r.check;
-        check.b_in_a.violate_m = (check.b_in_a.violate_m - b_in_a).max(0.0);
-        check.a_in_b.violate_m = (check.a_in_b.violate_m - a_in_b).max(0.0);
-        Refined { check, ..*r }
-    };
     // Forgiving can only raise the answer's evidence: a candidate that agrees on less than the
     // ratio of its plain evidence at the higher weight cannot rival it.
     let floor = d.ambiguity_ratio
@@ -791,6 +776,19 @@ fn rivals_but_for_passers_by(
     if near.peek().is_none() {
         return false;
     }
+    // The passers-by judged at the answer alone: every small object it does not confirm.
+    let passers_by = PassersBy::new(
+        a,
+        b,
+        std::slice::from_ref(&best.a_from_b),
+        strict,
+        d.passer_by_m,
+    );
+    let forgiving = strict.forgiving(&passers_by);
+    let forgiven = |r: &Refined| Refined {
+        check: check_consistency(a, b, &r.a_from_b, &params.consistency, forgiving),
+        ..*r
+    };
     let best = forgiven(best);
     near.any(|r| {
         let r = forgiven(r);

@@ -16,7 +16,7 @@ pub mod prepared;
 pub mod refine;
 pub mod score;
 
-pub use consistency::{Consistency, ConsistencyParams, Tally};
+pub use consistency::{point_verdicts, Consistency, ConsistencyParams, Tally, Verdict};
 pub use decide::{Alternative, DecisionParams, Doubt, Registration, Status};
 pub use hypotheses::{generate_hypotheses, Hypothesis, HypothesisParams};
 pub use prepared::PreparedScan;

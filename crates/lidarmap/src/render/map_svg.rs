@@ -12,10 +12,15 @@
 //! 4. a scale bar and a legend in columns: colour, name and point count of every sensor, placed
 //!    or not.
 //!
+//! [`map_svg_with`] draws an [`Overlay`] as well: points ringed (points in another sensor's free
+//! space, say) after step 2, and other poses a sensor might have as dashed crosses after step 3,
+//! each with a legend entry.
+//!
 //! Numbers are written with fixed precision, so the same input gives the same bytes.
 //! Complexity: O(points + sensors).
 
 use super::{escape_xml, fmt_len, hex, scale_bar_m, sensor_colour, subsample, Extent};
+use crate::geometry::{Point, Pose2};
 use crate::map::MergedMap;
 use std::fmt::Write;
 
@@ -45,6 +50,21 @@ const CROSS_PX: f64 = 6.0;
 const HEADING_PX: f64 = 18.0;
 /// Grid lines.
 const GRID_GREY: &str = "#e6e6e6";
+/// Ringed points: the ring's diameter \[px\] and colour.
+const RING_D_PX: f64 = 7.0;
+const RING_COLOUR: &str = "#d00000";
+
+/// Marks drawn over a map picture by [`map_svg_with`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overlay {
+    /// World points to ring \[m\].
+    pub rings: Vec<Point>,
+    /// What the rings mean, for the legend (no entry when there are no rings).
+    pub rings_label: String,
+    /// Other poses a sensor might have, each drawn as a dashed cross in the sensor's colour with
+    /// its label: (index into the placements, world pose \[m, rad\], label).
+    pub ghosts: Vec<(usize, Pose2, String)>,
+}
 
 /// The mapping from the world frame \[m\] to picture coordinates \[px\], y flipped.
 struct Frame {
@@ -80,11 +100,18 @@ impl Frame {
 
 /// A self-contained SVG of the merged map (see the module docs).
 pub fn map_svg(map: &MergedMap, title: &str) -> String {
-    let f = Frame::new(Extent::of_map(map));
+    map_svg_with(map, title, &Overlay::default())
+}
+
+/// [`map_svg`] with `overlay` drawn over it; the picture's extent takes in the ghosts too.
+pub fn map_svg_with(map: &MergedMap, title: &str, overlay: &Overlay) -> String {
+    let ghost_points = overlay.ghosts.iter().map(|(_, p, _)| Point::new(p.x, p.y));
+    let f = Frame::new(Extent::of_map_and(map, ghost_points));
     let columns = ((f.width_px - 2.0 * MARGIN_PX) / LEGEND_COL_PX)
         .floor()
         .max(1.0) as usize;
-    let rows = map.placements.len().div_ceil(columns);
+    let entries = map.placements.len() + usize::from(!overlay.rings.is_empty());
+    let rows = entries.div_ceil(columns);
     let height = f.plot_bottom() + SCALE_BAND_PX + rows as f64 * LEGEND_ROW_PX + MARGIN_PX;
     let (width, title) = (f.width_px, escape_xml(title));
     let drawn = subsample(map, MAX_SVG_POINTS);
@@ -108,9 +135,11 @@ pub fn map_svg(map: &MergedMap, title: &str) -> String {
     );
     push_grid(&mut s, &f);
     push_points(&mut s, &f, map, &drawn);
+    push_rings(&mut s, &f, &overlay.rings);
     push_sensors(&mut s, &f, map);
+    push_ghosts(&mut s, &f, &overlay.ghosts);
     push_scale_bar(&mut s, &f);
-    push_legend(&mut s, &f, map, columns);
+    push_legend(&mut s, &f, map, overlay, columns);
     s.push_str("</svg>\n");
     s
 }
@@ -169,35 +198,87 @@ fn push_points(s: &mut String, f: &Frame, map: &MergedMap, drawn: &[Vec<usize>])
     }
 }
 
+/// Step 2b: the overlay's rings, as one path of circles.
+fn push_rings(s: &mut String, f: &Frame, rings: &[Point]) {
+    if rings.is_empty() {
+        return;
+    }
+    let r = RING_D_PX / 2.0;
+    let mut d = String::with_capacity(40 * rings.len());
+    for p in rings.iter().filter(|p| p.x.is_finite() && p.y.is_finite()) {
+        let _ = write!(
+            d,
+            "M{:.1} {:.1}a{r} {r} 0 1 0 {:.1} 0a{r} {r} 0 1 0 {:.1} 0",
+            f.x(p.x) - r,
+            f.y(p.y),
+            2.0 * r,
+            -2.0 * r
+        );
+    }
+    let _ = writeln!(
+        s,
+        r#"<path class="rings" d="{d}" stroke="{RING_COLOUR}" stroke-width="1.5" fill="none"/>"#
+    );
+}
+
 /// Step 3: every placed sensor as a × with a heading tick and its name.
 fn push_sensors(s: &mut String, f: &Frame, map: &MergedMap) {
     for (i, placement) in map.placements.iter().enumerate() {
         let Some(pose) = placement.world_from_sensor.filter(|p| p.is_finite()) else {
             continue;
         };
-        let (x, y) = (f.x(pose.x), f.y(pose.y));
-        let (hx, hy) = (
-            x + HEADING_PX * pose.theta.cos(),
-            y - HEADING_PX * pose.theta.sin(),
-        );
-        let c = CROSS_PX;
-        let _ = writeln!(
+        push_cross(s, f, i, &pose, &placement.name, "sensor", "");
+    }
+}
+
+/// Step 3b: the overlay's ghosts, as dashed crosses.
+fn push_ghosts(s: &mut String, f: &Frame, ghosts: &[(usize, Pose2, String)]) {
+    for (i, pose, label) in ghosts.iter().filter(|g| g.1.is_finite()) {
+        push_cross(
             s,
-            r##"<g class="sensor" data-sensor="{i}"><path d="M{:.2} {:.2}L{:.2} {:.2}M{:.2} {:.2}L{:.2} {:.2}M{x:.2} {y:.2}L{hx:.2} {hy:.2}" stroke="{}" stroke-width="2.5" stroke-linecap="round" fill="none"/><text x="{:.2}" y="{:.2}" stroke="#ffffff" stroke-width="3" paint-order="stroke">{}</text></g>"##,
-            x - c,
-            y - c,
-            x + c,
-            y + c,
-            x - c,
-            y + c,
-            x + c,
-            y - c,
-            hex(sensor_colour(i)),
-            x + c + 3.0,
-            y - c - 2.0,
-            escape_xml(&placement.name)
+            f,
+            *i,
+            pose,
+            label,
+            "ghost",
+            r#" stroke-dasharray="3 2" opacity="0.7""#,
         );
     }
+}
+
+/// A sensor's × at `pose` with a heading tick and `label`, in sensor `i`'s colour; `style` is
+/// extra attributes of the strokes.
+fn push_cross(
+    s: &mut String,
+    f: &Frame,
+    i: usize,
+    pose: &Pose2,
+    label: &str,
+    class: &str,
+    style: &str,
+) {
+    let (x, y) = (f.x(pose.x), f.y(pose.y));
+    let (hx, hy) = (
+        x + HEADING_PX * pose.theta.cos(),
+        y - HEADING_PX * pose.theta.sin(),
+    );
+    let c = CROSS_PX;
+    let _ = writeln!(
+        s,
+        r##"<g class="{class}" data-sensor="{i}"><path d="M{:.2} {:.2}L{:.2} {:.2}M{:.2} {:.2}L{:.2} {:.2}M{x:.2} {y:.2}L{hx:.2} {hy:.2}" stroke="{}" stroke-width="2.5" stroke-linecap="round" fill="none"{style}/><text x="{:.2}" y="{:.2}" stroke="#ffffff" stroke-width="3" paint-order="stroke">{}</text></g>"##,
+        x - c,
+        y - c,
+        x + c,
+        y + c,
+        x - c,
+        y + c,
+        x + c,
+        y - c,
+        hex(sensor_colour(i)),
+        x + c + 3.0,
+        y - c - 2.0,
+        escape_xml(label)
+    );
 }
 
 /// Step 4a: the scale bar below the plot's left corner.
@@ -221,9 +302,11 @@ fn push_scale_bar(s: &mut String, f: &Frame) {
     );
 }
 
-/// Step 4b: the legend, filled column by column; unplaced sensors get an open ring.
-fn push_legend(s: &mut String, f: &Frame, map: &MergedMap, columns: usize) {
-    let rows = map.placements.len().div_ceil(columns).max(1);
+/// Step 4b: the legend, filled column by column; unplaced sensors get an open ring; the
+/// overlay's rings, if any, the last entry.
+fn push_legend(s: &mut String, f: &Frame, map: &MergedMap, overlay: &Overlay, columns: usize) {
+    let entries = map.placements.len() + usize::from(!overlay.rings.is_empty());
+    let rows = entries.div_ceil(columns).max(1);
     let top = f.plot_bottom() + SCALE_BAND_PX + LEGEND_ROW_PX / 2.0;
     let mut counts = vec![0usize; map.placements.len()];
     for c in &map.clouds {
@@ -257,6 +340,21 @@ fn push_legend(s: &mut String, f: &Frame, map: &MergedMap, columns: usize) {
             x + 16.0,
             y + 4.0,
             escape_xml(&name)
+        );
+    }
+    if !overlay.rings.is_empty() {
+        let i = map.placements.len();
+        let x = MARGIN_PX + (i / rows) as f64 * LEGEND_COL_PX;
+        let y = top + (i % rows) as f64 * LEGEND_ROW_PX;
+        let _ = writeln!(
+            s,
+            r#"<g class="legend-entry"><circle cx="{:.2}" cy="{y:.2}" r="{:.1}" fill="none" stroke="{RING_COLOUR}" stroke-width="1.5"/><text x="{:.2}" y="{:.2}">{} ({})</text></g>"#,
+            x + 6.0,
+            RING_D_PX / 2.0,
+            x + 16.0,
+            y + 4.0,
+            escape_xml(&overlay.rings_label),
+            overlay.rings.len()
         );
     }
     s.push_str("</g>\n");

@@ -5,6 +5,8 @@
 //!   self-contained SVG, in the sensor's frame with y up.
 //! - [`map_svg`]: the merged map in the world frame, one colour per sensor, with the sensors,
 //!   a grid, a scale bar and a legend.
+//! - [`pair_svg`]: one registered pair in A's frame, the points each scan puts in the other's
+//!   free space ringed and the alternatives drawn as dashed crosses: why it came out as it did.
 //! - [`map_png`]: the same picture rasterised directly (no SVG renderer), and [`PngLayout`] to
 //!   find where a world point is drawn.
 //! - [`report_html`]: one self-contained page with the map, the sensor and pair tables, the
@@ -16,11 +18,13 @@
 
 mod html;
 mod map_svg;
+mod pair_svg;
 mod png;
 mod svg;
 
 pub use html::{report_html, PairRow};
-pub use map_svg::map_svg;
+pub use map_svg::{map_svg, map_svg_with, Overlay};
+pub use pair_svg::pair_svg;
 pub use png::{map_png, PngLayout, PngParams};
 pub use svg::features_svg;
 
@@ -145,6 +149,14 @@ pub(crate) struct Extent {
 impl Extent {
     /// The padded box around everything drawn; a box around the origin for an empty map.
     pub fn of_map(map: &MergedMap) -> Extent {
+        Extent::of_map_and(map, std::iter::empty())
+    }
+
+    /// [`of_map`](Self::of_map) taking in `more` points too.
+    pub fn of_map_and(
+        map: &MergedMap,
+        more: impl Iterator<Item = crate::geometry::Point>,
+    ) -> Extent {
         let hits = map.clouds.iter().flat_map(|c| c.hits_world.iter().copied());
         let sensors = map
             .placements
@@ -152,7 +164,7 @@ impl Extent {
             .filter_map(|p| p.world_from_sensor)
             .map(|pose| crate::geometry::Point::new(pose.x, pose.y));
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for p in hits.chain(sensors) {
+        for p in hits.chain(sensors).chain(more) {
             if p.x.is_finite() && p.y.is_finite() {
                 lo = [lo[0].min(p.x), lo[1].min(p.y)];
                 hi = [hi[0].max(p.x), hi[1].max(p.y)];
