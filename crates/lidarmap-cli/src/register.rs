@@ -44,6 +44,19 @@ pub struct Args {
     /// Only B's scans stamped START to END seconds after its first (fused).
     #[arg(long, value_name = "START:END", value_parser = parse_window)]
     pub window_b: Option<ScanSelect>,
+    /// A's mounting height above the floor [m]: its floor hits are dropped (with --pitch-a).
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub height_a: Option<f64>,
+    /// A's pitch about its y axis, positive nose down [deg]: its scan is projected to the
+    /// horizontal plane (eq. 16).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub pitch_a: Option<f64>,
+    /// B's mounting height above the floor [m].
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub height_b: Option<f64>,
+    /// B's pitch about its y axis, positive nose down [deg].
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub pitch_b: Option<f64>,
     /// Worker threads [default: all cores].
     #[arg(long, value_name = "N")]
     pub threads: Option<NonZeroUsize>,
@@ -60,12 +73,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let params = load_params(args.config.as_deref())?;
     let opts_a = read_options(args.topic_a.clone(), args.index_a, args.window_a);
     let opts_b = read_options(args.topic_b.clone(), args.index_b, args.window_b);
+    let mount_a = mount(args.height_a, args.pitch_a, "a")?;
+    let mount_b = mount(args.height_b, args.pitch_b, "b")?;
     let a = read(&args.a, &opts_a).context("reading scan A")?;
     let b = read(&args.b, &opts_b).context("reading scan B")?;
     // Timed: prepare + register, not file reading.
     let started = Instant::now();
-    let prepared_a = prepare(&a, &Mount::LEVEL, &params);
-    let prepared_b = prepare(&b, &Mount::LEVEL, &params);
+    let prepared_a = prepare(&a, &mount_a, &params);
+    let prepared_b = prepare(&b, &mount_b, &params);
     let result = register(&prepared_a, &prepared_b, &params).context("registering B against A")?;
     let time_ms = started.elapsed().as_secs_f64() * 1e3;
     if let Some(path) = &args.svg {
@@ -100,6 +115,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The mount `--height-X` and `--pitch-X` give, or why they give none.
+fn mount(height_m: Option<f64>, pitch_deg: Option<f64>, which: &str) -> anyhow::Result<Mount> {
+    let height_m = height_m
+        .map(Mount::check_height)
+        .transpose()
+        .map_err(|why| anyhow::anyhow!("--height-{which}: {why}"))?;
+    let pitch_rad = Mount::check_pitch_deg(pitch_deg.unwrap_or(0.0))
+        .map_err(|why| anyhow::anyhow!("--pitch-{which}: {why}"))?;
+    Ok(Mount {
+        height_m,
+        pitch_rad,
+    })
 }
 
 fn read(path: &Path, opts: &ReadOptions) -> anyhow::Result<Scan> {

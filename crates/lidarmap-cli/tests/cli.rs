@@ -3,6 +3,8 @@
 
 use lidarmap::geometry::Pose2;
 use lidarmap::io::to_csv_string;
+use lidarmap::map::simulate_mounted_scan;
+use lidarmap::scan::Mount;
 use lidarmap::sim::{simulate_scan, SensorModel, WorldKind};
 use rand::SeedableRng;
 use serde_json::Value;
@@ -245,6 +247,76 @@ fn register_draws_the_pair_and_keeps_stdout_one_json_object() {
     ]);
     assert_bad_input(&o);
     assert!(stderr(&o).contains("missing-dir"), "{}", stderr(&o));
+}
+
+#[test]
+fn register_projects_tilted_sensors_it_is_told_of() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = WorldKind::Room.scenario();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(SEED);
+    let model = SensorModel::utm30lx();
+    let (_, world_from_a) = &scenario.sensors[SENSOR_A];
+    let (_, world_from_b) = &scenario.sensors[SENSOR_B];
+    let (mount_a, mount_b) = (
+        Mount {
+            height_m: Some(2.0),
+            pitch_rad: 10f64.to_radians(),
+        },
+        Mount {
+            height_m: Some(2.4),
+            pitch_rad: 12f64.to_radians(),
+        },
+    );
+    let mut scan =
+        |pose, mount| simulate_mounted_scan(&scenario.world, pose, mount, &model, &[], &mut rng);
+    let a = scan(world_from_a, &mount_a);
+    let b = scan(world_from_b, &mount_b);
+    let truth = world_from_a.inverse() * *world_from_b;
+    let (path_a, path_b) = (dir.path().join("a.csv"), dir.path().join("b.csv"));
+    std::fs::write(&path_a, to_csv_string(&a)).unwrap();
+    std::fs::write(&path_b, to_csv_string(&b)).unwrap();
+    let register = |mounts: &[&str]| {
+        let mut args = vec!["register", path_str(&path_a), path_str(&path_b), "--json"];
+        args.extend_from_slice(mounts);
+        let o = lidarmap(&args);
+        assert_eq!(o.status.code(), Some(0), "stderr: {}", stderr(&o));
+        let v: Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+        let error = (v["status"] == "matched").then(|| json_pose(&v["pose"]).distance_to(&truth));
+        (v, error)
+    };
+    let told = [
+        "--height-a",
+        "2.0",
+        "--pitch-a",
+        "10",
+        "--height-b",
+        "2.4",
+        "--pitch-b",
+        "12",
+    ];
+    let (v, error) = register(&told);
+    let (dt, dr) = error.unwrap_or_else(|| panic!("not matched: {v}"));
+    assert!(
+        dt < TOL_M && dr.to_degrees() < TOL_DEG,
+        "{dt} m, {}°",
+        dr.to_degrees()
+    );
+    // Taken for level sensors, their floor hits are walls and their walls too long.
+    let (v, error) = register(&[]);
+    assert!(
+        error.is_none_or(|(dt, dr)| dt > TOL_M || dr.to_degrees() > TOL_DEG),
+        "{v}"
+    );
+    // A pitch past the limit is a clear error.
+    let o = lidarmap(&[
+        "register",
+        path_str(&path_a),
+        path_str(&path_b),
+        "--pitch-b",
+        "-75",
+    ]);
+    let err = assert_bad_input(&o);
+    assert!(err.contains("--pitch-b: -75° is not in"), "{err}");
 }
 
 #[test]

@@ -40,11 +40,6 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 use toml::Spanned;
 
-/// Largest mounting height accepted [m].
-const MAX_HEIGHT_M: f64 = 100.0;
-/// Largest |pitch| accepted [deg]: steeper sensors see the floor, not the walls.
-const MAX_PITCH_DEG: f64 = 60.0;
-
 /// Why a site file cannot be used.
 #[derive(Debug, Error)]
 pub enum SiteError {
@@ -398,33 +393,24 @@ impl Checker<'_> {
                 );
             }
             let height_m = match &s.height_m {
-                Some(h) if !(*h.get_ref() > 0.0 && *h.get_ref() <= MAX_HEIGHT_M) => {
-                    return self.invalid(
-                        h.span().start,
-                        key(i, "height_m"),
-                        format!("{} m is not in (0, {MAX_HEIGHT_M}] m", h.get_ref()),
-                    )
-                }
-                h => h.as_ref().map(|h| *h.get_ref()),
+                Some(h) => match Mount::check_height(*h.get_ref()) {
+                    Ok(h) => Some(h),
+                    Err(why) => return self.invalid(h.span().start, key(i, "height_m"), why),
+                },
+                None => None,
             };
-            let pitch_deg = match &s.pitch_deg {
-                Some(p) if !(-MAX_PITCH_DEG..=MAX_PITCH_DEG).contains(p.get_ref()) => {
-                    return self.invalid(
-                        p.span().start,
-                        key(i, "pitch_deg"),
-                        format!(
-                            "{}° is not in [−{MAX_PITCH_DEG}, {MAX_PITCH_DEG}]°",
-                            p.get_ref()
-                        ),
-                    )
-                }
-                p => p.as_ref().map_or(0.0, |p| *p.get_ref()),
+            let pitch_rad = match &s.pitch_deg {
+                Some(p) => match Mount::check_pitch_deg(*p.get_ref()) {
+                    Ok(p) => p,
+                    Err(why) => return self.invalid(p.span().start, key(i, "pitch_deg"), why),
+                },
+                None => 0.0,
             };
             sensors.push(SensorSpec {
                 name: name.clone(),
                 scan,
                 height_m,
-                pitch_rad: pitch_deg.to_radians(),
+                pitch_rad,
                 topic: s.topic.clone(),
                 index: s.index,
             });

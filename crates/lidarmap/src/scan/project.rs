@@ -26,6 +26,34 @@ impl Mount {
         height_m: None,
         pitch_rad: 0.0,
     };
+    /// Largest mounting height accepted [m].
+    pub const MAX_HEIGHT_M: f64 = 100.0;
+    /// Largest |pitch| accepted [deg]: steeper sensors see the floor, not the walls.
+    pub const MAX_PITCH_DEG: f64 = 60.0;
+
+    /// A mounting height [m], or why it is not one.
+    pub fn check_height(height_m: f64) -> Result<f64, String> {
+        if height_m > 0.0 && height_m <= Self::MAX_HEIGHT_M {
+            Ok(height_m)
+        } else {
+            Err(format!(
+                "{height_m} m is not in (0, {}] m",
+                Self::MAX_HEIGHT_M
+            ))
+        }
+    }
+
+    /// A pitch [deg] as radians, or why it is not one.
+    pub fn check_pitch_deg(pitch_deg: f64) -> Result<f64, String> {
+        if (-Self::MAX_PITCH_DEG..=Self::MAX_PITCH_DEG).contains(&pitch_deg) {
+            Ok(pitch_deg.to_radians())
+        } else {
+            Err(format!(
+                "{pitch_deg}° is not in [−{0}, {0}]°",
+                Self::MAX_PITCH_DEG
+            ))
+        }
+    }
 }
 
 /// A scan as registration sees it: valid points in the horizontal plane, in scan order, plus the
