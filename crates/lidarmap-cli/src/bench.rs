@@ -12,6 +12,7 @@ use lidarmap::eval::{
 use lidarmap::io::{to_csv_string, write_atomic};
 use lidarmap::map::{SensorSpec, Site, SiteParams};
 use lidarmap::register::{RegisterParams, Status};
+use lidarmap::scan::Mount;
 use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -370,9 +371,10 @@ fn export(
     let mut list = String::from(
         "# Pairs counted against the registration\n\n\
          `truth`: B's pose in A's frame. Rerun one with `lidarmap register pair-NNN/a.csv \
-         pair-NNN/b.csv` (level sensors, default configuration) or `lidarmap map \
-         pair-NNN/site.toml -o OUT` (any mounting, the report's configuration).\n\n\
-         | # | source | overlap | status | error m | error ° | truth x m | truth y m | truth θ ° | mounts |\n\
+         pair-NNN/b.csv` and the row's mount flags (plus the report's `--config`, if it had \
+         one), or with `lidarmap map pair-NNN/site.toml -o OUT` (mountings and configuration \
+         included).\n\n\
+         | # | source | overlap | status | error m | error ° | truth x m | truth y m | truth θ ° | mount flags |\n\
          |---:|---|---:|---|---:|---:|---:|---:|---:|---|\n",
     );
     let mut written = 0;
@@ -415,11 +417,7 @@ fn export(
         };
         write_atomic(&sub.join("site.toml"), site.to_toml(&sub).as_bytes())?;
         let (dt, dr) = o.error.unwrap_or((f64::NAN, f64::NAN));
-        let mounts = if pair.mounts.0.height_m.is_some() || pair.mounts.1.height_m.is_some() {
-            "tilted"
-        } else {
-            "level"
-        };
+        let mounts = mount_flags(&pair.mounts);
         list.push_str(&format!(
             "| {i} | {} | {:.3} | {}{} | {dt:.3} | {:.2} | {:.4} | {:.4} | {:.3} | {mounts} |\n",
             pair.source,
@@ -442,6 +440,25 @@ fn export(
     Ok(())
 }
 
+/// The `lidarmap register` flags of a pair's mountings, at full precision; "–" for two level sensors at
+/// unknown heights.
+fn mount_flags(mounts: &(Mount, Mount)) -> String {
+    let mut flags = Vec::new();
+    for (which, m) in [("a", &mounts.0), ("b", &mounts.1)] {
+        if let Some(h) = m.height_m {
+            flags.push(format!("--height-{which} {h}"));
+        }
+        if m.pitch_rad != 0.0 {
+            flags.push(format!("--pitch-{which} {}", m.pitch_rad.to_degrees()));
+        }
+    }
+    if flags.is_empty() {
+        "–".to_string()
+    } else {
+        format!("`{}`", flags.join(" "))
+    }
+}
+
 fn is_false_match(o: &Outcome, t: &Tolerances) -> bool {
     o.status == Status::Matched && !t.correct(o)
 }
@@ -454,4 +471,24 @@ fn sources(outcomes: &[Outcome]) -> Vec<String> {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mount_flags_give_register_what_the_site_file_gives_map() {
+        assert_eq!(mount_flags(&(Mount::LEVEL, Mount::LEVEL)), "–");
+        let tilted = Mount {
+            height_m: Some(1.25),
+            pitch_rad: 10f64.to_radians(),
+        };
+        let flags = mount_flags(&(Mount::LEVEL, tilted));
+        assert!(
+            flags.starts_with("`--height-b 1.25 --pitch-b 10"),
+            "{flags}"
+        );
+        assert!(!flags.contains("-a "), "{flags}");
+    }
 }
