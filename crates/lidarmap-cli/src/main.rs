@@ -38,7 +38,7 @@ enum Command {
     /// Place every sensor of a site file in one frame and write the map and the extrinsics.
     Map(map::Args),
     /// Find sensor B's pose in sensor A's frame from one scan of each.
-    Register(register::Args),
+    Register(Box<register::Args>),
     /// Draw one scan's groups, segments and edge points as SVG.
     Features(features::Args),
     /// Print the default configuration or check a configuration file.
@@ -62,7 +62,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Demo(args) => demo::run(args),
         Command::Map(args) => map::run(args),
-        Command::Register(args) => register::run(args),
+        Command::Register(args) => register::run(*args),
         Command::Features(args) => features::run(args),
         Command::Config(args) => config::run(args),
         Command::Bench(args) => bench::run(args),

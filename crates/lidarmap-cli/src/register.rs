@@ -4,7 +4,7 @@ use crate::common::{init_threads, load_params, parse_window, read_options};
 use anyhow::Context;
 use lidarmap::geometry::Pose2;
 use lidarmap::io::{read_scan, write_atomic, ReadOptions, ScanSelect};
-use lidarmap::register::{prepare, register, Registration, Status};
+use lidarmap::register::{prepare, register, register_near, Region, Registration, Status};
 use lidarmap::render::pair_svg;
 use lidarmap::scan::{Mount, Scan};
 use serde::Serialize;
@@ -60,6 +60,17 @@ pub struct Args {
     /// Worker threads [default: all cores].
     #[arg(long, value_name = "N")]
     pub threads: Option<NonZeroUsize>,
+    /// Search only near this rough pose of B in A's frame, X,Y in metres and the heading in
+    /// degrees (a tape measure, a previous calibration, or the right one of an ambiguous
+    /// answer's alternatives): within the region the judgement is as usual.
+    #[arg(long, value_name = "X,Y,DEG", value_parser = parse_pose, allow_hyphen_values = true)]
+    pub near: Option<Pose2>,
+    /// How far from --near's position B may be [m].
+    #[arg(long, value_name = "M", default_value_t = 1.0, requires = "near")]
+    pub near_radius: f64,
+    /// How far from --near's heading B may be turned [deg].
+    #[arg(long, value_name = "DEG", default_value_t = 15.0, requires = "near")]
+    pub near_turn: f64,
     /// Also draw the pair as SVG: both scans in A's frame at B's pose, the points in the other
     /// sensor's free space ringed, the alternatives dashed (for no_match, B at the strongest
     /// rejected candidate).
@@ -81,7 +92,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let started = Instant::now();
     let prepared_a = prepare(&a, &mount_a, &params);
     let prepared_b = prepare(&b, &mount_b, &params);
-    let result = register(&prepared_a, &prepared_b, &params).context("registering B against A")?;
+    let region = args.near.map(|around| Region {
+        around,
+        radius_m: args.near_radius,
+        turn_deg: args.near_turn,
+    });
+    let result = match &region {
+        Some(region) => register_near(&prepared_a, &prepared_b, &params, region),
+        None => register(&prepared_a, &prepared_b, &params),
+    }
+    .context("registering B against A")?;
     let time_ms = started.elapsed().as_secs_f64() * 1e3;
     if let Some(path) = &args.svg {
         // The file's name, and which scan of it when one was chosen.
@@ -109,12 +129,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .context("writing the result as JSON")?;
         println!("{json}");
     } else {
+        if let Some(g) = &region {
+            println!(
+                "searched:  within {} m and {}° of {}",
+                g.radius_m,
+                g.turn_deg,
+                fmt_pose(&g.around)
+            );
+        }
         print!("{}", summary(&result, time_ms));
         if let Some(path) = &args.svg {
             println!("picture:   {}", path.display());
         }
     }
     Ok(())
+}
+
+/// A `--near X,Y,DEG` argument: metres, metres, degrees.
+fn parse_pose(s: &str) -> Result<Pose2, String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let numbers: Option<Vec<f64>> = parts
+        .iter()
+        .map(|t| t.parse::<f64>().ok().filter(|v| v.is_finite()))
+        .collect();
+    match numbers.as_deref() {
+        Some(&[x, y, deg]) => Ok(Pose2::new(x, y, deg.to_radians())),
+        _ => Err(format!(
+            "\"{s}\" is not X,Y,DEG (metres, metres, degrees), e.g. 3.2,-1.5,90"
+        )),
+    }
 }
 
 /// The mount `--height-X` and `--pitch-X` give, or why they give none.

@@ -320,6 +320,44 @@ fn register_projects_tilted_sensors_it_is_told_of() {
 }
 
 #[test]
+fn register_near_searches_only_the_region_it_is_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b, truth) = room_pair(dir.path());
+    let run = |near: &Pose2| {
+        let near = format!("{},{},{}", near.x, near.y, near.theta.to_degrees());
+        let o = lidarmap(&[
+            "register",
+            path_str(&a),
+            path_str(&b),
+            "--json",
+            "--near",
+            &near,
+        ]);
+        assert_eq!(o.status.code(), Some(0), "stderr: {}", stderr(&o));
+        serde_json::from_str::<Value>(stdout(&o).trim()).expect("one JSON object")
+    };
+    // Half a metre and 10° off: found, to the sensor's noise.
+    let v = run(&(truth * Pose2::new(0.4, 0.3, 10f64.to_radians())));
+    assert_eq!(v["status"], "matched", "{v}");
+    let (dt, dr) = json_pose(&v["pose"]).distance_to(&truth);
+    assert!(
+        dt < TOL_M && dr.to_degrees() < TOL_DEG,
+        "{dt} m, {}°",
+        dr.to_degrees()
+    );
+    // 3 m off, outside the default 1 m: not found there.
+    let v = run(&(truth * Pose2::new(3.0, 0.0, 0.0)));
+    assert_ne!(v["status"], "matched", "{v}");
+    if let Some(pose) = v["pose"].as_object().map(|_| json_pose(&v["pose"])) {
+        assert!(pose.distance_to(&truth).0 > 1.0, "{v}");
+    }
+    // A region needs all three numbers.
+    let o = lidarmap(&["register", path_str(&a), path_str(&b), "--near", "1,2"]);
+    assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT));
+    assert!(stderr(&o).contains("is not X,Y,DEG"), "{}", stderr(&o));
+}
+
+#[test]
 fn register_summary_is_human_readable() {
     let dir = tempfile::tempdir().unwrap();
     let (a, b, _) = room_pair(dir.path());

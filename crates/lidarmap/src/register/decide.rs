@@ -292,6 +292,42 @@ impl DecisionParams {
     }
 }
 
+/// Where B may be, for [`register_near`](super::register_near): within `radius_m` of
+/// `around`'s position and `turn_deg` of its heading (B's pose in A's frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Region {
+    /// The rough pose [m, rad].
+    pub around: Pose2,
+    /// How far B's position may be from it [m].
+    pub radius_m: f64,
+    /// How far B's heading may be from it [deg].
+    pub turn_deg: f64,
+}
+
+impl Region {
+    /// True when `pose` is in the region.
+    pub fn contains(&self, pose: &Pose2) -> bool {
+        let (dt, dr) = pose.distance_to(&self.around);
+        dt <= self.radius_m && dr <= self.turn_deg.to_radians()
+    }
+
+    /// Checks the region: a finite pose, a radius in (0, 1000] m and a turn in (0, 180]°.
+    pub fn validate(&self) -> Result<(), crate::ParamError> {
+        let finite = [self.around.x, self.around.y, self.around.theta]
+            .iter()
+            .all(|v| v.is_finite());
+        if !finite {
+            return Err(crate::ParamError {
+                name: "region.around",
+                value: format!("{:?}", self.around),
+                reason: "must be a finite pose",
+            });
+        }
+        check_range("region.radius_m", self.radius_m, 0.0, 1000.0)?;
+        check_range("region.turn_deg", self.turn_deg, 0.0, 180.0)
+    }
+}
+
 /// How sure the registration is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -400,7 +436,7 @@ impl Doubt {
 /// A hypothesis that survived the coarse free-space test.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Candidate {
-    a_from_b: Pose2,
+    pub(crate) a_from_b: Pose2,
     coarse_rank: f64,
     beyond_votes: bool,
 }
@@ -592,8 +628,10 @@ pub(crate) fn judge(
     b: &PreparedScan,
     candidates: &[Candidate],
     params: &RegisterParams,
+    region: Option<&Region>,
 ) -> Registration {
     let d = &params.decision;
+    let inside = |p: &Pose2| region.is_none_or(|g| g.contains(p));
     let strict = Strictness::strict(&params.consistency);
     // 2. A quick refinement of every candidate ranks them (to a millimetre: enough to rank);
     //    the winner is refined in full from its quick pose. (Starting that at the final gate
@@ -626,8 +664,9 @@ pub(crate) fn judge(
             distinct.push(r);
         }
     }
-    // A pose only the full rotations found counts only with more evidence (multiple testing).
-    distinct.retain(|r| r.vouched(d));
+    // A pose only the full rotations found counts only with more evidence (multiple testing);
+    // with a region, only poses in it count.
+    distinct.retain(|r| r.vouched(d) && inside(&r.a_from_b));
     let acceptable = |r: &Refined| {
         r.check.violation_ratio() <= params.consistency.max_violation_ratio
             && r.check.agreeing_m() >= d.min_agreeing_m
@@ -643,7 +682,7 @@ pub(crate) fn judge(
         .iter()
         .position(acceptable)
         .map(|i| refine_one(a, b, &distinct[i].a_from_b, &params.refine, params, strict))
-        .filter(acceptable);
+        .filter(|r| acceptable(r) && inside(&r.a_from_b));
     let Some(best) = best else {
         return Registration {
             status: Status::NoMatch,
@@ -685,8 +724,15 @@ pub(crate) fn judge(
     };
     // 4. The status is judged; the pose may still sit in a neighbouring optimum along a
     //    corridor.
-    let best = slide(a, b, best, &quick, params, strict);
-    let best = scan_weak_axis(a, b, best, params, strict);
+    let in_region_or = |moved: Refined, best: Refined| {
+        if inside(&moved.a_from_b) {
+            moved
+        } else {
+            best
+        }
+    };
+    let best = in_region_or(slide(a, b, best, &quick, params, strict), best);
+    let best = in_region_or(scan_weak_axis(a, b, best, params, strict), best);
     // 5. Against that final pose (before the slide a corridor's answer can explain half of what
     //    it does after), an alternative at its heading that explains more, and still distinct
     //    from it (the slide may have moved the answer onto one).
@@ -699,7 +745,7 @@ pub(crate) fn judge(
     // 6. A matched answer along a corridor: a rival further along it (step 5 of the module
     //    doc).
     let along = if doubt.is_none() {
-        rival_along_weak_axis(a, b, &best, params, strict)
+        rival_along_weak_axis(a, b, &best, params, strict).filter(|r| inside(&r.a_from_b))
     } else {
         None
     };

@@ -8,6 +8,9 @@
 //! - [`consistency`]: agreement, overlap and the free-space test (§3.5);
 //! - [`refine`]: robust symmetric point-to-line ICP and the pose covariance;
 //! - [`decide`]: the confidence judgement against the best distinct alternative.
+//!
+//! [`register_near`] does the same within a [`Region`] around a rough pose, for when one is
+//! known.
 
 pub mod consistency;
 pub mod decide;
@@ -17,7 +20,7 @@ pub mod refine;
 pub mod score;
 
 pub use consistency::{point_verdicts, Consistency, ConsistencyParams, Tally, Verdict};
-pub use decide::{Alternative, DecisionParams, Doubt, Registration, Status};
+pub use decide::{Alternative, DecisionParams, Doubt, Region, Registration, Status};
 pub use hypotheses::{generate_hypotheses, Hypothesis, HypothesisParams};
 pub use prepared::PreparedScan;
 pub use refine::{refine, RefineParams, Refinement};
@@ -128,10 +131,79 @@ pub fn register(
     //    free-space check (§3.5).
     let candidates = decide::shortlist(a, b, &hypotheses, params);
     // 4. Refine each locally; judge confidence against the best distinct alternative.
-    let mut result = decide::judge(a, b, &candidates, params);
+    let mut result = decide::judge(a, b, &candidates, params, None);
     result.diagnostics.hypotheses = hypotheses.len();
     result.diagnostics.time_ms = started.elapsed().as_secs_f64() * 1e3;
     Ok(result)
+}
+
+/// B's pose in A's frame, searched only in `region`: for a pose known roughly (a tape measure, a
+/// previous calibration), or to choose among the alternatives of an `ambiguous` answer. Within
+/// the region the judgement is [`register`]'s: `matched` when one pose there is consistent and
+/// clearly better than any other there. A region holding a wrong twin gets the twin.
+///
+/// Beyond the hypotheses that fall in the region, every pose of a grid over it (a translation
+/// cell and a rotation bin apart, `hypotheses.translation_cell_m` and
+/// `hypotheses.rotation_bin_deg`) is tested, so the search does not depend on the votes there.
+pub fn register_near(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    params: &RegisterParams,
+    region: &Region,
+) -> Result<Registration, ParamError> {
+    params.validate()?;
+    region.validate()?;
+    let started = std::time::Instant::now();
+    let h = &params.hypotheses;
+    // Hypotheses within a cell and a bin of the region: their pose may be that far off.
+    let loose = Region {
+        radius_m: region.radius_m + h.translation_cell_m,
+        turn_deg: region.turn_deg + h.rotation_bin_deg,
+        ..*region
+    };
+    let mut hypotheses: Vec<Hypothesis> = generate_hypotheses(a, b, h)
+        .into_iter()
+        .filter(|hyp| loose.contains(&hyp.a_from_b))
+        .collect();
+    let voted = hypotheses.len();
+    hypotheses.extend(region_grid(region, h).map(|a_from_b| Hypothesis {
+        a_from_b,
+        votes: 0.0,
+    }));
+    // Every one of them tested, none "beyond the votes".
+    let mut within = params.clone();
+    within.decision.scored = hypotheses.len();
+    within.decision.full_rotations = 0;
+    let candidates: Vec<_> = decide::shortlist(a, b, &hypotheses, &within)
+        .into_iter()
+        .filter(|c| loose.contains(&c.a_from_b))
+        .collect();
+    let mut result = decide::judge(a, b, &candidates, &within, Some(region));
+    result.diagnostics.hypotheses = voted;
+    result.diagnostics.time_ms = started.elapsed().as_secs_f64() * 1e3;
+    Ok(result)
+}
+
+/// Poses a translation cell and a rotation bin apart covering `region` [m, rad].
+fn region_grid<'a>(
+    region: &'a Region,
+    params: &HypothesisParams,
+) -> impl Iterator<Item = crate::geometry::Pose2> + 'a {
+    let cell = params.translation_cell_m;
+    let bin = params.rotation_bin_deg;
+    let n_xy = (region.radius_m / cell).floor() as i64;
+    let n_theta = (region.turn_deg / bin).floor() as i64;
+    let c = region.around;
+    (-n_theta..=n_theta).flat_map(move |k| {
+        let theta = c.theta + (k as f64 * bin).to_radians();
+        (-n_xy..=n_xy).flat_map(move |i| {
+            (-n_xy..=n_xy).filter_map(move |j| {
+                let (dx, dy) = (i as f64 * cell, j as f64 * cell);
+                (dx.hypot(dy) <= region.radius_m)
+                    .then(|| crate::geometry::Pose2::new(c.x + dx, c.y + dy, theta))
+            })
+        })
+    })
 }
 
 /// The strict consistency test (§3.5) of one pose: support, overlap and violations.
@@ -194,5 +266,95 @@ pub(crate) mod test_pairs {
             &scenario.sensors[1].1,
             3,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Pose2;
+    use crate::sim::WorldKind;
+
+    /// The bundled periodic corridor (door recesses every 4 m), sensors 0 and 2, seed 2.
+    fn corridor_pair() -> (PreparedScan, PreparedScan, Pose2) {
+        let scenario = WorldKind::SymmetricCorridor.scenario();
+        test_pairs::simulated_pair(
+            &scenario.world,
+            &scenario.sensors[0].1,
+            &scenario.sensors[2].1,
+            2,
+        )
+    }
+
+    fn near(around: Pose2) -> Region {
+        Region {
+            around,
+            radius_m: 1.0,
+            turn_deg: 15.0,
+        }
+    }
+
+    #[test]
+    fn a_region_around_the_truth_decides_a_periodic_corridor() {
+        let (a, b, truth) = corridor_pair();
+        let params = RegisterParams::default();
+        let everywhere = register(&a, &b, &params).unwrap();
+        assert_eq!(everywhere.status, Status::Ambiguous, "{everywhere:?}");
+        // A rough guess: 0.36 m and 4° off.
+        let guess = truth * Pose2::new(0.3, -0.2, 4f64.to_radians());
+        let found = register_near(&a, &b, &params, &near(guess)).unwrap();
+        assert_eq!(found.status, Status::Matched, "{found:?}");
+        let (dt, dr) = found.a_from_b.unwrap().distance_to(&truth);
+        assert!(
+            dt < 0.05 && dr.to_degrees() < 0.5,
+            "{dt} m, {}°",
+            dr.to_degrees()
+        );
+        assert!(found
+            .alternatives
+            .iter()
+            .all(|alt| near(guess).contains(&alt.a_from_b)));
+    }
+
+    #[test]
+    fn a_region_holding_a_twin_gets_the_twin_and_an_empty_one_nothing() {
+        let (a, b, truth) = corridor_pair();
+        let params = RegisterParams::default();
+        let everywhere = register(&a, &b, &params).unwrap();
+        let twin = everywhere
+            .a_from_b
+            .iter()
+            .chain(everywhere.alternatives.iter().map(|alt| &alt.a_from_b))
+            .find(|p| p.distance_to(&truth).0 > 3.0)
+            .copied()
+            .expect("a periodic corridor has twins");
+        let found = register_near(&a, &b, &params, &near(twin)).unwrap();
+        let pose = found.a_from_b.expect("the twin is consistent");
+        assert!(near(twin).contains(&pose), "{pose:?} outside");
+        assert!(pose.distance_to(&truth).0 > 3.0);
+        // 40 m across the corridor: nothing there.
+        let nowhere = truth * Pose2::new(0.0, 40.0, 0.0);
+        let found = register_near(&a, &b, &params, &near(nowhere)).unwrap();
+        assert_eq!(found.status, Status::NoMatch, "{found:?}");
+        assert!(found.a_from_b.is_none());
+    }
+
+    #[test]
+    fn a_region_must_be_a_finite_pose_with_a_radius_and_a_turn() {
+        let (a, b, truth) = corridor_pair();
+        let params = RegisterParams::default();
+        for bad in [
+            Region {
+                radius_m: 0.0,
+                ..near(truth)
+            },
+            Region {
+                turn_deg: -1.0,
+                ..near(truth)
+            },
+            near(Pose2::new(f64::NAN, 0.0, 0.0)),
+        ] {
+            assert!(register_near(&a, &b, &params, &bad).is_err(), "{bad:?}");
+        }
     }
 }
