@@ -5,9 +5,9 @@ use crate::common::{init_threads, load_params};
 use anyhow::bail;
 use anyhow::Context;
 use lidarmap::eval::{
-    carmen_pairs, evaluate, map_sites, map_sites_markdown, run_map_site, sim_pairs, AccuracyTable,
-    Band, EvalPair, MapSiteParams, Outcome, SimPairParams, Tolerances, PLACED_TOL_DEG,
-    PLACED_TOL_M,
+    carmen_pairs, evaluate, guessed_region, map_sites, map_sites_markdown, run_map_site, sim_pairs,
+    AccuracyTable, Band, EvalPair, MapSiteParams, Outcome, SimPairParams, Tolerances,
+    PLACED_TOL_DEG, PLACED_TOL_M,
 };
 use lidarmap::io::{to_csv_string, write_atomic};
 use lidarmap::map::{SensorSpec, Site, SiteParams};
@@ -56,6 +56,22 @@ pub struct Common {
     /// Also list every pair, each with its number, false `matched` ones marked.
     #[arg(long)]
     pub verbose: bool,
+    /// Give each pair a rough guess ERR_M metres and ERR_DEG degrees off its truth (a random
+    /// direction and sign per pair, from the seed) and search only within --near-radius and
+    /// --near-turn of it (`register --near`), e.g. 0.5,10.
+    #[arg(long, value_name = "ERR_M,ERR_DEG", value_parser = parse_guess_error)]
+    pub near_error: Option<(f64, f64)>,
+    /// The searched region's radius around each guess [m].
+    #[arg(long, value_name = "M", default_value_t = 1.0, requires = "near_error")]
+    pub near_radius: f64,
+    /// The searched region's turn around each guess [deg].
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 15.0,
+        requires = "near_error"
+    )]
+    pub near_turn: f64,
     /// Write every pair the report counts against the registration (a false `matched`, or a
     /// pair that overlaps and is not correct) into this folder: `pair-NNN/a.csv`, `b.csv` and a
     /// `site.toml` with the mountings, plus `pairs.md` listing each with its truth. Files are
@@ -271,11 +287,24 @@ fn report(
     init_threads(common.threads)?;
     let params = load_params(common.config.as_deref())?;
     let started = Instant::now();
+    let near = |i: usize| {
+        common.near_error.map(|error| {
+            guessed_region(
+                &pairs[i],
+                i,
+                common.seed,
+                error,
+                (common.near_radius, common.near_turn),
+            )
+        })
+    };
     // Warm-up: the first registration pays for page faults and thread start-up.
     if let Some(p) = pairs.first() {
-        evaluate(p, &params);
+        evaluate(p, &params, near(0).as_ref());
     }
-    let all: Vec<Outcome> = pairs.iter().map(|p| evaluate(p, &params)).collect();
+    let all: Vec<Outcome> = (0..pairs.len())
+        .map(|i| evaluate(&pairs[i], &params, near(i).as_ref()))
+        .collect();
     let elapsed_s = started.elapsed().as_secs_f64();
     if let Some(dir) = &common.export {
         export(dir, pairs, &all, &tolerances, &params)?;
@@ -287,7 +316,13 @@ fn report(
         (0..all.len()).partition(|&i| all[i].source == DESIGNED_AMBIGUOUS);
     let outcomes: Vec<Outcome> = counted.iter().map(|&i| all[i].clone()).collect();
     let table = AccuracyTable::new(&outcomes, tolerances);
-    println!("## {title}\n");
+    match common.near_error {
+        Some((m, deg)) => println!(
+            "## {title}, each from a guess {m} m and {deg}° off, searched within {} m and {}°\n",
+            common.near_radius, common.near_turn
+        ),
+        None => println!("## {title}\n"),
+    }
     println!(
         "{} pairs from {} sources, seed {}, {} threads, {elapsed_s:.1} s\n",
         outcomes.len(),
@@ -438,6 +473,25 @@ fn export(
     write_atomic(&dir.join("pairs.md"), list.as_bytes())?;
     eprintln!("exported {written} pairs to {}", dir.display());
     Ok(())
+}
+
+/// A `--near-error ERR_M,ERR_DEG` argument: two finite numbers, neither negative.
+fn parse_guess_error(s: &str) -> Result<(f64, f64), String> {
+    let numbers: Option<Vec<f64>> = s
+        .split(',')
+        .map(|t| {
+            t.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && *v >= 0.0)
+        })
+        .collect();
+    match numbers.as_deref() {
+        Some(&[m, deg]) => Ok((m, deg)),
+        _ => Err(format!(
+            "\"{s}\" is not ERR_M,ERR_DEG (metres, degrees, neither negative), e.g. 0.5,10"
+        )),
+    }
 }
 
 /// The `lidarmap register` flags of a pair's mountings, at full precision; "–" for two level sensors at

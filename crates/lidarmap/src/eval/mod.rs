@@ -28,9 +28,11 @@ pub use table::{AccuracyTable, Band, Tolerances};
 
 use crate::geometry::Pose2;
 use crate::register::{
-    consistency_at, prepare, refine, register, RefineParams, RegisterParams, Status,
+    consistency_at, prepare, refine, register, register_near, RefineParams, Region, RegisterParams,
+    Status,
 };
 use crate::scan::{Mount, Scan};
+use rand::{Rng, SeedableRng};
 
 /// One pair of scans with the truth.
 #[derive(Debug, Clone)]
@@ -75,6 +77,39 @@ pub struct Outcome {
     pub doubt: Option<crate::register::Doubt>,
 }
 
+/// A rough guess of pair `index`'s pose, as an installer's tape measure would give it: the truth
+/// moved `error_m` in a random direction and turned `error_deg` either way (drawn from `seed`
+/// and `index`), searched within `radius_m` and `turn_deg` of it.
+pub fn guessed_region(
+    pair: &EvalPair,
+    index: usize,
+    seed: u64,
+    (error_m, error_deg): (f64, f64),
+    (radius_m, turn_deg): (f64, f64),
+) -> Region {
+    let mut rng =
+        rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ (index as u64).wrapping_mul(GUESS_SEED_MIX));
+    let direction = rng.random_range(0.0..std::f64::consts::TAU);
+    let turn = if rng.random_bool(0.5) {
+        error_deg
+    } else {
+        -error_deg
+    };
+    let t = pair.a_from_b;
+    Region {
+        around: Pose2::new(
+            t.x + error_m * direction.cos(),
+            t.y + error_m * direction.sin(),
+            t.theta + turn.to_radians(),
+        ),
+        radius_m,
+        turn_deg,
+    }
+}
+
+/// Spreads pair indices over the seed space (an odd 64-bit constant, the golden ratio's).
+const GUESS_SEED_MIX: u64 = 0x9e37_79b9_7f4a_7c15;
+
 /// Refinement settings of the baseline: ICP from identity with a wide correspondence gate, as a
 /// user would run it with no initial guess.
 pub fn baseline_icp_params() -> RefineParams {
@@ -86,12 +121,15 @@ pub fn baseline_icp_params() -> RefineParams {
     }
 }
 
-/// Registers one pair and runs the baseline.
-pub fn evaluate(pair: &EvalPair, params: &RegisterParams) -> Outcome {
+/// Registers one pair (within `near` when given: [`register_near`]) and runs the baseline.
+pub fn evaluate(pair: &EvalPair, params: &RegisterParams, near: Option<&Region>) -> Outcome {
     let started = std::time::Instant::now();
     let pa = prepare(&pair.a, &pair.mounts.0, params);
     let pb = prepare(&pair.b, &pair.mounts.1, params);
-    let result = register(&pa, &pb, params);
+    let result = match near {
+        Some(region) => register_near(&pa, &pb, params, region),
+        None => register(&pa, &pb, params),
+    };
     let time_ms = started.elapsed().as_secs_f64() * 1e3;
     let (status, error, score, implied_overlap, doubt) = match result {
         Ok(r) => (
@@ -116,5 +154,36 @@ pub fn evaluate(pair: &EvalPair, params: &RegisterParams) -> Outcome {
         implied_overlap,
         truth_score,
         doubt,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_guess_is_exactly_as_far_off_as_asked_and_the_same_each_time() {
+        let pair = EvalPair {
+            source: "test".into(),
+            a: Scan::uniform(0.0, 0.01, vec![1.0; 3], 0.1, 30.0).unwrap(),
+            b: Scan::uniform(0.0, 0.01, vec![1.0; 3], 0.1, 30.0).unwrap(),
+            mounts: (Mount::LEVEL, Mount::LEVEL),
+            a_from_b: Pose2::new(2.0, -1.0, 0.5),
+            overlap: 0.4,
+        };
+        let mut directions = Vec::new();
+        for index in 0..20 {
+            let g = guessed_region(&pair, index, 1, (0.5, 10.0), (1.0, 15.0));
+            assert_eq!(g, guessed_region(&pair, index, 1, (0.5, 10.0), (1.0, 15.0)));
+            let (dt, dr) = g.around.distance_to(&pair.a_from_b);
+            assert!((dt - 0.5).abs() < 1e-12 && (dr.to_degrees() - 10.0).abs() < 1e-9);
+            assert!(g.contains(&pair.a_from_b));
+            assert_eq!((g.radius_m, g.turn_deg), (1.0, 15.0));
+            directions.push((g.around.y - pair.a_from_b.y).atan2(g.around.x - pair.a_from_b.x));
+        }
+        // Different pairs, different directions.
+        directions.sort_by(f64::total_cmp);
+        directions.dedup();
+        assert_eq!(directions.len(), 20);
     }
 }
