@@ -230,7 +230,7 @@ pub fn run_map_site(
     params.validate()?;
     let started = Instant::now();
     let prepared = prepare_scans(&sim.site, &sim.scans, &params.register);
-    let registrations = register_pairs(&prepared, &params.register, progress)?;
+    let registrations = register_pairs(&prepared, &params.register, &[], progress)?;
     let graph_started = Instant::now();
     let result = assemble(&sim.site, &sim.scans, &prepared, &registrations, params)?;
     let assemble_ms = graph_started.elapsed().as_secs_f64() * 1e3;

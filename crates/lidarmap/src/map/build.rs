@@ -61,7 +61,9 @@ use super::{MergedMap, Placement, SensorCloud};
 use crate::geometry::{Point, Pose2};
 use crate::io::occupancy::OccupancyParams;
 use crate::params::check_closed;
-use crate::register::{prepare, register, PreparedScan, RegisterParams, Registration, Status};
+use crate::register::{
+    prepare, register, register_near, PreparedScan, Region, RegisterParams, Registration, Status,
+};
 use crate::render::PngParams;
 use crate::scan::{Scan, View};
 use crate::ParamError;
@@ -237,7 +239,8 @@ pub fn build_map(
     // 1. Prepare every scan once, with its mounting.
     let prepared = prepare_scans(site, scans, &params.register);
     // 2. Register every pair in parallel.
-    let registrations = register_pairs(&prepared, &params.register, progress)?;
+    let near: Vec<Option<Region>> = site.sensors.iter().map(|s| s.near).collect();
+    let registrations = register_pairs(&prepared, &params.register, &near, progress)?;
     // 3.–7. The graph, the loop check, the tree, the optimisation, the placements.
     assemble(site, scans, &prepared, &registrations, params)
 }
@@ -252,10 +255,14 @@ pub fn prepare_scans(site: &Site, scans: &[Scan], params: &RegisterParams) -> Ve
         .collect()
 }
 
-/// Registers every pair (a < b) of prepared scans in parallel, in the order (0, 1), (0, 2), …
+/// Registers every pair (a < b) of prepared scans in parallel, in the order (0, 1), (0, 2), …;
+/// a pair whose sensors both have a rough pose in `near` (per sensor, or empty for none) only
+/// within the region they allow ([`pair_region`](super::site::pair_region),
+/// [`register_near`]).
 pub fn register_pairs(
     prepared: &[PreparedScan],
     params: &RegisterParams,
+    near: &[Option<Region>],
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<PairRegistration>, ParamError> {
     params.validate()?;
@@ -268,7 +275,11 @@ pub fn register_pairs(
     pairs
         .par_iter()
         .map(|&(a, b)| {
-            let registration = register(&prepared[a], &prepared[b], params)?;
+            let rough = |i: usize| near.get(i).copied().flatten();
+            let registration = match super::site::pair_region(rough(a), rough(b)) {
+                Some(region) => register_near(&prepared[a], &prepared[b], params, &region)?,
+                None => register(&prepared[a], &prepared[b], params)?,
+            };
             progress(done.fetch_add(1, Ordering::Relaxed) + 1, pairs.len());
             Ok(PairRegistration { a, b, registration })
         })

@@ -22,7 +22,10 @@ pub use outputs::{write_outputs, OutputError, OUTPUT_FILES};
 pub use simulated::{
     mounts, placement_errors, simulate_mounted_scan, simulate_site, SimulateOptions, SimulatedSite,
 };
-pub use site::{load_site, parse_site, SensorSpec, Site, SiteError, SiteParams, TreePair};
+pub use site::{
+    load_site, pair_region, parse_site, SensorSpec, Site, SiteError, SiteParams, TreePair,
+    NEAR_RADIUS_M, NEAR_TURN_DEG,
+};
 
 use crate::geometry::{Point, Pose2};
 use serde::{Deserialize, Serialize};

@@ -10,6 +10,10 @@
 //! pitch_deg = 0.0            # optional: tilt about the sensor's y axis, positive nose down [deg]
 //! topic = "/scan"            # optional: the ROS bag topic
 //! index = 0                  # optional: which scan of a multi-scan file (0-based)
+//! near = [0.0, 0.0, 90.0]    # optional: a rough pose (x m, y m, yaw deg) in any one frame all
+//!                            #   sensors' `near` share, e.g. a floor plan's
+//! near_radius_m = 1.0        # optional: how far off `near`'s position may be [m] (default 1.0)
+//! near_turn_deg = 15.0       # optional: how far off its yaw may be [deg] (default 15)
 //! [[sensor]]
 //! name = "L2"
 //! scan = "scans/l2.csv"
@@ -19,6 +23,9 @@
 //! [register]                 # optional: RegisterParams overrides, as `lidarmap config --defaults`
 //! [map]                      # optional: MapParams overrides (cycle check, optimisation, outputs)
 //! ```
+//!
+//! **Rough poses.** A pair of sensors that both have `near` is searched only where their rough
+//! poses allow ([`SensorSpec::pair_region`]); other pairs are searched everywhere.
 //!
 //! **Pitch sign.** `pitch_deg > 0` tilts the sensor's x axis down toward the floor (nose down), as
 //! [`Mount`] and the ROS outputs take it: a forward beam of range d drops by d·sin φ.
@@ -30,8 +37,9 @@
 //! TOML parser's byte spans.
 
 use super::build::MapParams;
+use crate::geometry::Pose2;
 use crate::io::{read_scan, IoError, ReadOptions};
-use crate::register::RegisterParams;
+use crate::register::{Region, RegisterParams};
 use crate::scan::{Mount, Scan};
 use crate::ParamError;
 use rayon::prelude::*;
@@ -113,9 +121,37 @@ pub struct SensorSpec {
     pub topic: Option<String>,
     /// Which scan of a multi-scan file (0-based).
     pub index: Option<usize>,
+    /// A rough pose in a frame every sensor's `near` shares (a floor plan's), and how far off it
+    /// may be.
+    pub near: Option<Region>,
 }
 
+/// [`SensorSpec::pair_region`] of two sensors' rough poses.
+pub fn pair_region(a: Option<Region>, b: Option<Region>) -> Option<Region> {
+    let (ga, gb) = (a?, b?);
+    let around = ga.around.inverse() * gb.around;
+    let lever = around.translation().norm();
+    let turn_a = ga.turn_deg.min(180.0).to_radians();
+    Some(Region {
+        around,
+        radius_m: ga.radius_m + gb.radius_m + lever * 2.0 * (turn_a / 2.0).sin(),
+        turn_deg: (ga.turn_deg + gb.turn_deg).min(180.0),
+    })
+}
+
+/// Default of a site file's `near_radius_m` [m] …
+pub const NEAR_RADIUS_M: f64 = 1.0;
+/// … and of its `near_turn_deg` [deg].
+pub const NEAR_TURN_DEG: f64 = 15.0;
+
 impl SensorSpec {
+    /// Where `b` may be in `a`'s frame given both rough poses: around `a.near⁻¹ · b.near`, as far
+    /// as both radii plus what `a`'s yaw error does over the distance between them, turned as
+    /// far as both turns together. `None` unless both have `near`.
+    pub fn pair_region(a: &SensorSpec, b: &SensorSpec) -> Option<Region> {
+        pair_region(a.near, b.near)
+    }
+
     /// A level sensor at unknown height reading all of `scan`.
     pub fn level(name: impl Into<String>, scan: impl Into<PathBuf>) -> SensorSpec {
         SensorSpec {
@@ -125,6 +161,7 @@ impl SensorSpec {
             pitch_rad: 0.0,
             topic: None,
             index: None,
+            near: None,
         }
     }
 
@@ -223,6 +260,11 @@ impl Site {
                 pitch_deg: (s.pitch_rad != 0.0).then(|| s.pitch_rad.to_degrees()),
                 topic: s.topic.clone(),
                 index: s.index,
+                near: s
+                    .near
+                    .map(|g| [g.around.x, g.around.y, g.around.theta.to_degrees()]),
+                near_radius_m: s.near.map(|g| g.radius_m),
+                near_turn_deg: s.near.map(|g| g.turn_deg),
             })
             .collect();
         let name = |i: usize| self.sensors[i].name.clone();
@@ -306,6 +348,9 @@ struct RawSensor {
     pitch_deg: Option<Spanned<f64>>,
     topic: Option<String>,
     index: Option<usize>,
+    near: Option<Spanned<Vec<f64>>>,
+    near_radius_m: Option<Spanned<f64>>,
+    near_turn_deg: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -339,6 +384,12 @@ struct OutSensor {
     topic: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     index: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    near: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    near_radius_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    near_turn_deg: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -406,6 +457,7 @@ impl Checker<'_> {
                 },
                 None => 0.0,
             };
+            let near = self.near(i, s)?;
             sensors.push(SensorSpec {
                 name: name.clone(),
                 scan,
@@ -413,9 +465,53 @@ impl Checker<'_> {
                 pitch_rad,
                 topic: s.topic.clone(),
                 index: s.index,
+                near,
             });
         }
         Ok(sensors)
+    }
+
+    /// Sensor `i`'s rough pose: `near` three finite numbers, its radius and turn positive (at
+    /// most 1000 m and 180°), neither without `near`.
+    fn near(&self, i: usize, s: &RawSensor) -> Result<Option<Region>, SiteError> {
+        let Some(near) = &s.near else {
+            for (k, v) in [
+                ("near_radius_m", &s.near_radius_m),
+                ("near_turn_deg", &s.near_turn_deg),
+            ] {
+                if let Some(v) = v {
+                    return self.invalid(v.span().start, key(i, k), "given without `near`".into());
+                }
+            }
+            return Ok(None);
+        };
+        let &[x, y, yaw_deg] = near.get_ref().as_slice() else {
+            return self.invalid(
+                near.span().start,
+                key(i, "near"),
+                format!(
+                    "{} numbers; expected [x m, y m, yaw deg]",
+                    near.get_ref().len()
+                ),
+            );
+        };
+        if ![x, y, yaw_deg].iter().all(|v| v.is_finite()) {
+            return self.invalid(near.span().start, key(i, "near"), "not finite".into());
+        }
+        let bounded = |v: &Option<Spanned<f64>>, name: &str, default: f64, max: f64| match v {
+            Some(v) if !(*v.get_ref() > 0.0 && *v.get_ref() <= max) => self.invalid(
+                v.span().start,
+                key(i, name),
+                format!("{} is not in (0, {max}]", v.get_ref()),
+            ),
+            Some(v) => Ok(*v.get_ref()),
+            None => Ok(default),
+        };
+        Ok(Some(Region {
+            around: Pose2::new(x, y, yaw_deg.to_radians()),
+            radius_m: bounded(&s.near_radius_m, "near_radius_m", NEAR_RADIUS_M, 1000.0)?,
+            turn_deg: bounded(&s.near_turn_deg, "near_turn_deg", NEAR_TURN_DEG, 180.0)?,
+        }))
     }
 
     /// The index of the sensor `name` names.

@@ -10,11 +10,11 @@ use lidarmap::io::ply::read_ply;
 use lidarmap::map::outputs::PosesJson;
 use lidarmap::map::pose_graph::{check_cycles, CycleParams, Edge, EdgeUse};
 use lidarmap::map::{
-    assemble, build_map, load_site, parse_site, placement_errors, prepare_scans, register_pairs,
-    simulate_site, write_outputs, MapResult, PairUse, SimulateOptions, SimulatedSite, Site,
-    SiteError, TreePair,
+    assemble, build_map, load_site, pair_region, parse_site, placement_errors, prepare_scans,
+    register_pairs, simulate_site, write_outputs, MapResult, PairUse, SimulateOptions,
+    SimulatedSite, Site, SiteError, TreePair, NEAR_RADIUS_M, NEAR_TURN_DEG,
 };
-use lidarmap::register::{PreparedScan, Status};
+use lidarmap::register::{PreparedScan, Region, Status};
 use lidarmap::render::{sensor_colour, PngLayout};
 use lidarmap::scan::Scan;
 use lidarmap::sim::{Cell, Circle, MapMetadata, OccupancyGrid, Scenario, World, WorldKind};
@@ -304,7 +304,7 @@ fn office() -> &'static (
         let sim = simulate(&WorldKind::Office.scenario(), false);
         let params = &sim.site.params.register;
         let prepared = prepare_scans(&sim.site, &sim.scans, params);
-        let registrations = register_pairs(&prepared, params, &no_progress).unwrap();
+        let registrations = register_pairs(&prepared, params, &[], &no_progress).unwrap();
         (sim, prepared, registrations)
     })
 }
@@ -1021,7 +1021,7 @@ fn a_conflict_that_many_pairs_outvote_is_warned_about_and_cuts_nothing() {
     let sim = &sites[0].sim;
     let site_params = &sim.site.params;
     let prepared = prepare_scans(&sim.site, &sim.scans, &site_params.register);
-    let pairs = register_pairs(&prepared, &site_params.register, &no_progress).unwrap();
+    let pairs = register_pairs(&prepared, &site_params.register, &[], &no_progress).unwrap();
     let kept = assemble(&sim.site, &sim.scans, &prepared, &pairs, site_params).unwrap();
     let errors = placement_errors(&kept.map, kept.reference, &sim.world_from_sensor);
     assert!(
@@ -1047,4 +1047,103 @@ fn a_conflict_that_many_pairs_outvote_is_warned_about_and_cuts_nothing() {
     };
     assert!(!warned(&cut));
     assert!(placed(&cut) < 40, "{} placed", placed(&cut));
+}
+
+/// The periodic corridor (door recesses every 4 m): its pairs fit at several places, so the map
+/// places few sensors; given rough poses (0.3 m and 5° off each, as a floor plan would give
+/// them) it places every one where it is.
+#[test]
+fn rough_poses_decide_a_periodic_corridor_the_search_alone_cannot() {
+    let scenario = WorldKind::SymmetricCorridor.scenario();
+    let sim = simulate(&scenario, false);
+    let alone = build(&sim);
+    let lost = misplaced(&alone, &sim);
+    assert!(lost.len() >= 2, "{lost:?}\n{}", explain(&alone));
+    let mut guided = sim.site.clone();
+    for (k, (spec, truth)) in guided
+        .sensors
+        .iter_mut()
+        .zip(&sim.world_from_sensor)
+        .enumerate()
+    {
+        let direction = k as f64 * 2.4;
+        let turn = if k % 2 == 0 { 5f64 } else { -5f64 };
+        spec.near = Some(Region {
+            around: Pose2::new(
+                truth.x + 0.3 * direction.cos(),
+                truth.y + 0.3 * direction.sin(),
+                truth.theta + turn.to_radians(),
+            ),
+            radius_m: NEAR_RADIUS_M,
+            turn_deg: NEAR_TURN_DEG,
+        });
+    }
+    let result = build_map(&guided, &sim.scans, &guided.params, &no_progress).unwrap();
+    let sim = SimulatedSite {
+        site: guided,
+        ..sim
+    };
+    assert!(
+        misplaced(&result, &sim).is_empty(),
+        "{:?}\n{}",
+        misplaced(&result, &sim),
+        explain(&result)
+    );
+}
+
+#[test]
+fn rough_poses_read_check_and_write_back() {
+    let with =
+        |near: &str| site_text("").replace("height_m = 1.2", &format!("height_m = 1.2\n{near}"));
+    let text = with("near = [1.0, -2.0, 90.0]\nnear_radius_m = 0.5");
+    let (dir, path) = site_folder(&text);
+    let site = load_site(&path).unwrap();
+    let near = site.sensors[0].near.expect("L1 has a rough pose");
+    assert_eq!((near.around.x, near.around.y), (1.0, -2.0));
+    assert!((near.around.theta - 90f64.to_radians()).abs() < 1e-12);
+    assert_eq!((near.radius_m, near.turn_deg), (0.5, NEAR_TURN_DEG));
+    assert!(site.sensors[1].near.is_none());
+    // Written back and read again, the same site.
+    std::fs::write(&path, site.to_toml(dir.path())).unwrap();
+    assert_eq!(load_site(&path).unwrap(), site);
+    // Line 6 in each: the key right after height_m.
+    let message = site_error(&with("near = [1.0, -2.0]"), 6);
+    assert!(
+        message.contains("sensor[0].near") && message.contains("2 numbers"),
+        "{message}"
+    );
+    let message = site_error(&with("near_radius_m = 2.0"), 6);
+    assert!(message.contains("given without `near`"), "{message}");
+    let message = site_error(&with("near = [0.0, 0.0, 0.0]\nnear_turn_deg = 200.0"), 7);
+    assert!(
+        message.contains("sensor[0].near_turn_deg") && message.contains("(0, 180]"),
+        "{message}"
+    );
+}
+
+#[test]
+fn a_pair_region_takes_in_both_errors_and_the_first_ones_yaw_over_the_distance() {
+    let rough = |x: f64, y: f64, deg: f64, radius_m: f64, turn_deg: f64| {
+        Some(Region {
+            around: Pose2::new(x, y, deg.to_radians()),
+            radius_m,
+            turn_deg,
+        })
+    };
+    // A at the origin facing +y (0.5 m, 10°), B 10 m east facing +x (0.5 m, 5°).
+    let region = pair_region(
+        rough(0.0, 0.0, 90.0, 0.5, 10.0),
+        rough(10.0, 0.0, 0.0, 0.5, 5.0),
+    )
+    .unwrap();
+    // In A's frame B is 10 m to the right (−y), turned −90°.
+    let (dt, dr) = region
+        .around
+        .distance_to(&Pose2::new(0.0, -10.0, -90f64.to_radians()));
+    assert!(dt < 1e-9 && dr < 1e-9, "{region:?}");
+    // 0.5 + 0.5 m, plus 10 m × 2 sin 5° for A's 10°.
+    let expected = 1.0 + 10.0 * 2.0 * 5f64.to_radians().sin();
+    assert!((region.radius_m - expected).abs() < 1e-9, "{region:?}");
+    assert_eq!(region.turn_deg, 15.0);
+    assert!(pair_region(rough(0.0, 0.0, 0.0, 1.0, 15.0), None).is_none());
 }
