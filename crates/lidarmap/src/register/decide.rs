@@ -45,6 +45,10 @@
 //!    hall's walls a few small bumps make the covariance look pinned while a pose a metre along
 //!    explains nearly as much.
 //!
+//! With a [`Region`] ([`register_near`](super::register_near)), only candidates in it count, at
+//! every step: the shortlist, the answer, the slide and evidence scans' moves, the alternatives
+//! and the rivals.
+//!
 //! A wrong `matched` is the worst outcome — a wrong map that looks right — so every doubt goes
 //! to `ambiguous` or `no_match`.
 

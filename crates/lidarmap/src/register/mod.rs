@@ -144,7 +144,9 @@ pub fn register(
 ///
 /// Beyond the hypotheses that fall in the region, every pose of a grid over it (a translation
 /// cell and a rotation bin apart, `hypotheses.translation_cell_m` and
-/// `hypotheses.rotation_bin_deg`) is tested, so the search does not depend on the votes there.
+/// `hypotheses.rotation_bin_deg`) is tested, so the search does not depend on the votes there;
+/// for a region too large for that (more than [`MAX_REGION_GRID_POSES`] poses: the default
+/// 1 m and 15° are 2511) the hypotheses alone.
 pub fn register_near(
     a: &PreparedScan,
     b: &PreparedScan,
@@ -166,10 +168,12 @@ pub fn register_near(
         .filter(|hyp| loose.contains(&hyp.a_from_b))
         .collect();
     let voted = hypotheses.len();
-    hypotheses.extend(region_grid(region, h).map(|a_from_b| Hypothesis {
-        a_from_b,
-        votes: 0.0,
-    }));
+    if region_grid_len(region, h) <= MAX_REGION_GRID_POSES {
+        hypotheses.extend(region_grid(region, h).map(|a_from_b| Hypothesis {
+            a_from_b,
+            votes: 0.0,
+        }));
+    }
     // Every one of them tested, none "beyond the votes".
     let mut within = params.clone();
     within.decision.scored = hypotheses.len();
@@ -182,6 +186,25 @@ pub fn register_near(
     result.diagnostics.hypotheses = voted;
     result.diagnostics.time_ms = started.elapsed().as_secs_f64() * 1e3;
     Ok(result)
+}
+
+/// Most poses of a region's grid that [`register_near`] tests: eight times the default
+/// region's, whose grid about doubles the time of a pair.
+pub const MAX_REGION_GRID_POSES: usize = 20_000;
+
+/// How many poses [`region_grid`] gives, without making them.
+fn region_grid_len(region: &Region, params: &HypothesisParams) -> usize {
+    let n_xy = (region.radius_m / params.translation_cell_m).floor();
+    let n_theta = (region.turn_deg / params.rotation_bin_deg).floor();
+    if n_xy > 1e4 || n_theta > 1e4 {
+        return usize::MAX;
+    }
+    let (n_xy, cell) = (n_xy as i64, params.translation_cell_m);
+    let per_rotation = (-n_xy..=n_xy)
+        .flat_map(|i| (-n_xy..=n_xy).map(move |j| (i, j)))
+        .filter(|&(i, j)| (i as f64 * cell).hypot(j as f64 * cell) <= region.radius_m)
+        .count();
+    per_rotation * (2 * n_theta as usize + 1)
 }
 
 /// Poses a translation cell and a rotation bin apart covering `region` [m, rad].
@@ -337,6 +360,34 @@ mod tests {
         let found = register_near(&a, &b, &params, &near(nowhere)).unwrap();
         assert_eq!(found.status, Status::NoMatch, "{found:?}");
         assert!(found.a_from_b.is_none());
+    }
+
+    #[test]
+    fn the_region_grid_covers_the_region_a_cell_and_a_bin_apart() {
+        let h = HypothesisParams::default();
+        let region = near(Pose2::new(1.0, 2.0, 0.3));
+        let grid: Vec<Pose2> = region_grid(&region, &h).collect();
+        assert_eq!(grid.len(), region_grid_len(&region, &h));
+        assert_eq!(
+            grid.len(),
+            81 * 31,
+            "81 cells within 1 m, 0.2 m apart, at 31 rotations"
+        );
+        assert!(grid.iter().all(|p| region.contains(p)));
+        // Every pose of the region is within half a cell diagonal and half a bin of one.
+        let probe = Pose2::new(1.0 + 0.53, 2.0 - 0.31, 0.3 + 7.4f64.to_radians());
+        let nearest = grid
+            .iter()
+            .map(|g| g.distance_to(&probe))
+            .min_by(|x, y| x.0.total_cmp(&y.0).then(x.1.total_cmp(&y.1)))
+            .unwrap();
+        assert!(nearest.0 <= 0.1 * 2f64.sqrt() + 1e-9 && nearest.1.to_degrees() <= 0.5 + 1e-9);
+        // Too big a region is not gridded.
+        let huge = Region {
+            radius_m: 1000.0,
+            ..region
+        };
+        assert!(region_grid_len(&huge, &h) > MAX_REGION_GRID_POSES);
     }
 
     #[test]
