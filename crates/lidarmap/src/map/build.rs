@@ -193,6 +193,8 @@ pub struct PairReport {
     pub use_: PairUse,
     /// Time the registration took [ms].
     pub time_ms: f64,
+    /// The region it was searched in, from the sensors' rough poses; `None`: everywhere.
+    pub near: Option<Region>,
 }
 
 /// The map and how it was made.
@@ -219,6 +221,8 @@ pub struct PairRegistration {
     pub b: usize,
     /// The result, `a_from_b`.
     pub registration: Registration,
+    /// The region it was searched in (both sensors had rough poses), or `None`: everywhere.
+    pub near: Option<Region>,
 }
 
 /// Builds the map of a site from one scan per sensor (see the module docs); `progress(done,
@@ -276,12 +280,18 @@ pub fn register_pairs(
         .par_iter()
         .map(|&(a, b)| {
             let rough = |i: usize| near.get(i).copied().flatten();
-            let registration = match super::site::pair_region(rough(a), rough(b)) {
-                Some(region) => register_near(&prepared[a], &prepared[b], params, &region)?,
+            let region = super::site::pair_region(rough(a), rough(b));
+            let registration = match &region {
+                Some(region) => register_near(&prepared[a], &prepared[b], params, region)?,
                 None => register(&prepared[a], &prepared[b], params)?,
             };
             progress(done.fetch_add(1, Ordering::Relaxed) + 1, pairs.len());
-            Ok(PairRegistration { a, b, registration })
+            Ok(PairRegistration {
+                a,
+                b,
+                registration,
+                near: region,
+            })
         })
         .collect()
 }
@@ -1077,6 +1087,7 @@ fn pair_reports(
                 a_from_b: reg.a_from_b,
                 use_,
                 time_ms: reg.diagnostics.time_ms,
+                near: pair.near,
             }
         })
         .collect()

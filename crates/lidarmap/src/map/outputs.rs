@@ -123,6 +123,24 @@ pub struct PairJson {
     /// "tree", "loop", "dropped: why" or "unused[: why]".
     #[serde(rename = "use")]
     pub use_: String,
+    /// Where it was searched, when the site's rough poses bounded the search.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub searched_near: Option<RegionJson>,
+}
+
+/// A searched region in `poses.json`: B's rough pose in A's frame and how far off it may be.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RegionJson {
+    /// [m]
+    pub x: f64,
+    /// [m]
+    pub y: f64,
+    /// [deg]
+    pub theta_deg: f64,
+    /// [m]
+    pub radius_m: f64,
+    /// [deg]
+    pub turn_deg: f64,
 }
 
 impl PosesJson {
@@ -157,6 +175,13 @@ impl PosesJson {
                 score: r.score,
                 overlap: r.overlap,
                 use_: r.use_.to_string(),
+                searched_near: r.near.map(|g| RegionJson {
+                    x: g.around.x,
+                    y: g.around.y,
+                    theta_deg: g.around.theta.to_degrees(),
+                    radius_m: g.radius_m,
+                    turn_deg: g.turn_deg,
+                }),
             })
             .collect();
         PosesJson {
@@ -206,7 +231,13 @@ pub fn write_outputs(
         .map(|r| PairRow {
             a: r.a.clone(),
             b: r.b.clone(),
-            status: r.status.to_string(),
+            status: match r.near {
+                Some(g) => format!(
+                    "{} (searched within {:.1} m, {:.0}° of the rough poses)",
+                    r.status, g.radius_m, g.turn_deg
+                ),
+                None => r.status.to_string(),
+            },
             score: r.score,
             overlap: r.overlap,
             used: r.use_.to_string(),

@@ -1079,6 +1079,11 @@ fn rough_poses_decide_a_periodic_corridor_the_search_alone_cannot() {
         });
     }
     let result = build_map(&guided, &sim.scans, &guided.params, &no_progress).unwrap();
+    // Every pair says where it was searched; without rough poses, everywhere.
+    assert!(alone.pairs.iter().all(|p| p.near.is_none()));
+    assert!(result.pairs.iter().all(|p| p.near.is_some()));
+    let json = PosesJson::new(&result, "map");
+    assert!(json.pairs.iter().all(|p| p.searched_near.is_some()));
     let sim = SimulatedSite {
         site: guided,
         ..sim
