@@ -1,7 +1,7 @@
 //! `lidarmap bench accuracy | carmen | map`: the accuracy reports, tables by overlap band, and the
 //! map-building benchmark, a table by site.
 
-use crate::common::{init_threads, load_params};
+use crate::common::{init_threads, load_params, parse_pose_error};
 use anyhow::bail;
 use anyhow::Context;
 use lidarmap::eval::{
@@ -59,7 +59,7 @@ pub struct Common {
     /// Give each pair a rough guess ERR_M metres and ERR_DEG degrees off its truth (a random
     /// direction and sign per pair, from the seed) and search only within --near-radius and
     /// --near-turn of it (`register --near`), e.g. 0.5,10.
-    #[arg(long, value_name = "ERR_M,ERR_DEG", value_parser = parse_guess_error)]
+    #[arg(long, value_name = "ERR_M,ERR_DEG", value_parser = parse_pose_error)]
     pub near_error: Option<(f64, f64)>,
     /// The searched region's radius around each guess [m].
     #[arg(long, value_name = "M", default_value_t = 1.0, requires = "near_error")]
@@ -473,25 +473,6 @@ fn export(
     write_atomic(&dir.join("pairs.md"), list.as_bytes())?;
     eprintln!("exported {written} pairs to {}", dir.display());
     Ok(())
-}
-
-/// A `--near-error ERR_M,ERR_DEG` argument: two finite numbers, neither negative.
-fn parse_guess_error(s: &str) -> Result<(f64, f64), String> {
-    let numbers: Option<Vec<f64>> = s
-        .split(',')
-        .map(|t| {
-            t.trim()
-                .parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite() && *v >= 0.0)
-        })
-        .collect();
-    match numbers.as_deref() {
-        Some(&[m, deg]) => Ok((m, deg)),
-        _ => Err(format!(
-            "\"{s}\" is not ERR_M,ERR_DEG (metres, degrees, neither negative), e.g. 0.5,10"
-        )),
-    }
 }
 
 /// The `lidarmap register` flags of a pair's mountings, at full precision; "–" for two level sensors at

@@ -5,12 +5,13 @@
 //! output folder (so `lidarmap map OUT/site.toml` reruns it), builds the map, writes every output
 //! and prints each sensor's estimated pose next to its error against the truth.
 
-use crate::common::init_threads;
+use crate::common::{init_threads, parse_pose_error};
 use crate::map::{summary, with_progress, written, RunArgs};
 use anyhow::Context;
 use lidarmap::io::{to_csv_string, write_atomic};
 use lidarmap::map::{
-    build_map, load_site, placement_errors, simulate_site, write_outputs, SimulateOptions,
+    build_map, load_site, placement_errors, rough_poses, simulate_site, write_outputs,
+    SimulateOptions,
 };
 use lidarmap::sim::WorldKind;
 use std::time::Instant;
@@ -30,6 +31,11 @@ pub struct Args {
     /// Tilted sensors: each at a height of 0.5–2.5 m, pitched 5–20° nose down.
     #[arg(long)]
     pub tilted: bool,
+    /// Give every sensor a rough pose ERR_M metres and ERR_DEG degrees off its true one (a
+    /// seeded direction and sign each) in the site file, as a floor plan would: pairs are then
+    /// searched near them (`near` in *Mapping a site*), e.g. 0.3,5.
+    #[arg(long, value_name = "ERR_M,ERR_DEG", value_parser = parse_pose_error)]
+    pub rough: Option<(f64, f64)>,
     /// Seed of the noise, dropouts, people and mountings.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -57,7 +63,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         ..Default::default()
     };
-    let sim = simulate_site(&scenario, &options);
+    let mut sim = simulate_site(&scenario, &options);
+    if let Some(error) = args.rough {
+        let rough = rough_poses(&sim, error, args.seed);
+        for (spec, region) in sim.site.sensors.iter_mut().zip(rough) {
+            spec.near = Some(region);
+        }
+    }
     // The scans and a site file, so that `lidarmap map OUT/site.toml` reruns the job.
     let out = &args.run.output;
     std::fs::create_dir_all(out.join("scans"))
@@ -84,7 +96,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )?;
     }
     let site_toml = format!(
-        "# lidarmap demo --world {}{}{} --seed {}: rerun with `lidarmap map {}`\n{}",
+        "# lidarmap demo --world {}{}{}{} --seed {}: rerun with `lidarmap map {}`\n{}",
         args.world,
         if args.people > 0 {
             format!(" --people {}", args.people)
@@ -92,6 +104,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             String::new()
         },
         if args.tilted { " --tilted" } else { "" },
+        args.rough
+            .map_or(String::new(), |(m, deg)| format!(" --rough {m},{deg}")),
         args.seed,
         out.join("site.toml").display(),
         sim.site.to_toml(out)
@@ -111,7 +125,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("writing {}", out.display()))?;
     let errors = placement_errors(&result.map, result.reference, &sim.world_from_sensor);
     println!(
-        "lidarmap demo: world {}, {} sensors{}{}, seed {}",
+        "lidarmap demo: world {}, {} sensors{}{}{}, seed {}",
         args.world,
         scenario.sensors.len(),
         if args.people > 0 {
@@ -120,6 +134,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             String::new()
         },
         if args.tilted { ", tilted" } else { "" },
+        args.rough.map_or(String::new(), |(m, deg)| format!(
+            ", rough poses {m} m and {deg}° off"
+        )),
         args.seed
     );
     print!("{}", summary(&result, time_s, Some(&errors)));

@@ -70,6 +70,42 @@ fn demo_maps_the_floor_and_map_reruns_it_identically() {
 }
 
 #[test]
+fn demo_rough_poses_place_the_periodic_corridor_the_scans_alone_cannot() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |extra: &[&str], dir: &str| {
+        let out = tmp.path().join(dir);
+        let mut args = vec![
+            "demo",
+            "--world",
+            "corridor",
+            "--quiet",
+            "-o",
+            path_str(&out),
+        ];
+        args.extend_from_slice(extra);
+        let o = lidarmap(&args);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        (text(&o.stdout), out)
+    };
+    let (alone, _) = run(&[], "alone");
+    assert!(!alone.contains("3 of 3 sensors placed"), "{alone}");
+    let (rough, out) = run(&["--rough", "0.3,5"], "rough");
+    assert!(rough.contains("3 of 3 sensors placed"), "{rough}");
+    let worst = worst_error_m(&rough);
+    assert!(worst <= TOL_M, "worst error {worst} m:\n{rough}");
+    let site = std::fs::read_to_string(out.join("site.toml")).unwrap();
+    assert!(
+        site.contains("--rough 0.3,5") && site.contains("near = ["),
+        "{site}"
+    );
+    let pairs = poses(&out)["pairs"].as_array().unwrap().clone();
+    assert!(
+        pairs.iter().all(|p| p["searched_near"].is_object()),
+        "{pairs:?}"
+    );
+}
+
+#[test]
 fn bad_site_file_names_the_line_and_writes_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let site = tmp.path().join("site.toml");

@@ -32,7 +32,7 @@ use crate::register::{
     Status,
 };
 use crate::scan::{Mount, Scan};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 
 /// One pair of scans with the truth.
 #[derive(Debug, Clone)]
@@ -89,19 +89,8 @@ pub fn guessed_region(
 ) -> Region {
     let mut rng =
         rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ (index as u64).wrapping_mul(GUESS_SEED_MIX));
-    let direction = rng.random_range(0.0..std::f64::consts::TAU);
-    let turn = if rng.random_bool(0.5) {
-        error_deg
-    } else {
-        -error_deg
-    };
-    let t = pair.a_from_b;
     Region {
-        around: Pose2::new(
-            t.x + error_m * direction.cos(),
-            t.y + error_m * direction.sin(),
-            t.theta + turn.to_radians(),
-        ),
+        around: crate::map::displaced(&pair.a_from_b, (error_m, error_deg), &mut rng),
         radius_m,
         turn_deg,
     }

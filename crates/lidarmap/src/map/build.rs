@@ -357,7 +357,15 @@ pub fn assemble(
             ));
         }
     }
-    let placements = placements(site, &graph, &report, &plan, &optimized, &mut warnings);
+    let placements = placements(
+        site,
+        registrations,
+        &graph,
+        &report,
+        &plan,
+        &optimized,
+        &mut warnings,
+    );
     let pairs = pair_reports(site, registrations, &graph, &report, &plan, &placements);
     let clouds = clouds(site, scans, &placements, &params.register);
     warn_about(&pairs, &optimized, params, &mut warnings);
@@ -954,6 +962,7 @@ impl Plan {
 /// Step 8: every sensor's placement, or the reason it has none.
 fn placements(
     site: &Site,
+    registrations: &[PairRegistration],
     graph: &Graph,
     report: &CycleReport,
     plan: &Plan,
@@ -970,9 +979,9 @@ fn placements(
             });
             let note = match pose {
                 None => {
-                    let why = plan.unreached[i]
-                        .clone()
-                        .unwrap_or_else(|| unplaced_reason(site, graph, report, plan, i));
+                    let why = plan.unreached[i].clone().unwrap_or_else(|| {
+                        unplaced_reason(site, registrations, graph, report, plan, i)
+                    });
                     warnings.push(format!("{} not placed: {why}", spec.name));
                     Some(why)
                 }
@@ -1003,6 +1012,7 @@ fn placements(
 /// Why sensor `i` is not connected to the reference (automatic tree).
 fn unplaced_reason(
     site: &Site,
+    registrations: &[PairRegistration],
     graph: &Graph,
     report: &CycleReport,
     plan: &Plan,
@@ -1011,7 +1021,18 @@ fn unplaced_reason(
     let name = |j: usize| site.sensors[j].name.clone();
     let edges: Vec<usize> = graph.edges_at(i).collect();
     if edges.is_empty() {
-        return "no pair with it matched: no reliable overlap with any other sensor".into();
+        let ambiguous: Vec<String> = registrations
+            .iter()
+            .filter(|r| (r.a == i || r.b == i) && r.registration.status == Status::Ambiguous)
+            .map(|r| name(if r.a == i { r.b } else { r.a }))
+            .collect();
+        if ambiguous.is_empty() {
+            return "no pair with it matched: no reliable overlap with any other sensor".into();
+        }
+        return format!(
+            "no pair with it matched; with {} it fits in more than one place (ambiguous): rough poses in the site file (`near`) can decide",
+            name_list(&ambiguous)
+        );
     }
     if edges.iter().all(|k| !plan.keep.contains(k)) {
         let others: Vec<String> = edges.iter().map(|&k| name(graph.other(k, i))).collect();

@@ -20,7 +20,8 @@ pub use build::{
 };
 pub use outputs::{write_outputs, OutputError, OUTPUT_FILES};
 pub use simulated::{
-    mounts, placement_errors, simulate_mounted_scan, simulate_site, SimulateOptions, SimulatedSite,
+    displaced, mounts, placement_errors, rough_poses, simulate_mounted_scan, simulate_site,
+    SimulateOptions, SimulatedSite,
 };
 pub use site::{
     load_site, pair_region, parse_site, SensorSpec, Site, SiteError, SiteParams, TreePair,

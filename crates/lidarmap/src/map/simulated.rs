@@ -69,6 +69,40 @@ pub struct SimulatedSite {
     pub world_from_sensor: Vec<Pose2>,
 }
 
+/// `pose` moved `error_m` in a random direction and turned `error_deg` either way: a rough pose,
+/// as a tape measure or a floor plan gives it.
+pub fn displaced(pose: &Pose2, (error_m, error_deg): (f64, f64), rng: &mut impl Rng) -> Pose2 {
+    let direction = rng.random_range(0.0..std::f64::consts::TAU);
+    let turn = if rng.random_bool(0.5) {
+        error_deg
+    } else {
+        -error_deg
+    };
+    Pose2::new(
+        pose.x + error_m * direction.cos(),
+        pose.y + error_m * direction.sin(),
+        pose.theta + turn.to_radians(),
+    )
+}
+
+/// Rough poses for every sensor of a simulated site, each [`displaced`] by `error` (seeded),
+/// searched within the site file's default radius and turn.
+pub fn rough_poses(
+    sim: &SimulatedSite,
+    error: (f64, f64),
+    seed: u64,
+) -> Vec<crate::register::Region> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    sim.world_from_sensor
+        .iter()
+        .map(|truth| crate::register::Region {
+            around: displaced(truth, error, &mut rng),
+            radius_m: super::site::NEAR_RADIUS_M,
+            turn_deg: super::site::NEAR_TURN_DEG,
+        })
+        .collect()
+}
+
 /// One scan per sensor of `scenario` (see the module docs).
 pub fn simulate_site(scenario: &Scenario, options: &SimulateOptions) -> SimulatedSite {
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);

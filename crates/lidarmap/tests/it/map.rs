@@ -1079,6 +1079,20 @@ fn rough_poses_decide_a_periodic_corridor_the_search_alone_cannot() {
         });
     }
     let result = build_map(&guided, &sim.scans, &guided.params, &no_progress).unwrap();
+    // An unplaced sensor says its pairs were ambiguous and what decides them.
+    let unplaced: Vec<&str> = alone
+        .map
+        .placements
+        .iter()
+        .filter(|p| p.world_from_sensor.is_none())
+        .filter_map(|p| p.note.as_deref())
+        .collect();
+    assert!(
+        unplaced
+            .iter()
+            .any(|n| n.contains("ambiguous") && n.contains("`near`")),
+        "{unplaced:?}"
+    );
     // Every pair says where it was searched; without rough poses, everywhere.
     assert!(alone.pairs.iter().all(|p| p.near.is_none()));
     assert!(result.pairs.iter().all(|p| p.near.is_some()));
