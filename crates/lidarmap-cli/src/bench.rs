@@ -10,7 +10,7 @@ use lidarmap::eval::{
     PLACED_TOL_DEG, PLACED_TOL_M,
 };
 use lidarmap::io::{to_csv_string, write_atomic};
-use lidarmap::map::{SensorSpec, Site, SiteParams};
+use lidarmap::map::{SensorSpec, Site, SiteParams, NEAR_RADIUS_M, NEAR_TURN_DEG};
 use lidarmap::register::{RegisterParams, Status};
 use lidarmap::scan::Mount;
 use std::num::NonZeroUsize;
@@ -62,15 +62,10 @@ pub struct Common {
     #[arg(long, value_name = "ERR_M,ERR_DEG", value_parser = parse_pose_error)]
     pub near_error: Option<(f64, f64)>,
     /// The searched region's radius around each guess [m].
-    #[arg(long, value_name = "M", default_value_t = 1.0, requires = "near_error")]
+    #[arg(long, value_name = "M", default_value_t = NEAR_RADIUS_M, requires = "near_error")]
     pub near_radius: f64,
     /// The searched region's turn around each guess [deg].
-    #[arg(
-        long,
-        value_name = "DEG",
-        default_value_t = 15.0,
-        requires = "near_error"
-    )]
+    #[arg(long, value_name = "DEG", default_value_t = NEAR_TURN_DEG, requires = "near_error")]
     pub near_turn: f64,
     /// Write every pair the report counts against the registration (a false `matched`, or a
     /// pair that overlaps and is not correct) into this folder: `pair-NNN/a.csv`, `b.csv` and a

@@ -80,20 +80,20 @@ pub fn read_options(
     }
 }
 
+/// Exactly `N` finite comma-separated numbers, or `None`.
+pub fn parse_numbers<const N: usize>(s: &str) -> Option<[f64; N]> {
+    let numbers: Option<Vec<f64>> = s
+        .split(',')
+        .map(|t| t.trim().parse::<f64>().ok().filter(|v| v.is_finite()))
+        .collect();
+    numbers?.try_into().ok()
+}
+
 /// A pose error `ERR_M,ERR_DEG` (`bench --near-error`, `demo --rough`): two finite numbers,
 /// neither negative.
 pub fn parse_pose_error(s: &str) -> Result<(f64, f64), String> {
-    let numbers: Option<Vec<f64>> = s
-        .split(',')
-        .map(|t| {
-            t.trim()
-                .parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite() && *v >= 0.0)
-        })
-        .collect();
-    match numbers.as_deref() {
-        Some(&[m, deg]) => Ok((m, deg)),
+    match parse_numbers::<2>(s) {
+        Some([m, deg]) if m >= 0.0 && deg >= 0.0 => Ok((m, deg)),
         _ => Err(format!(
             "\"{s}\" is not ERR_M,ERR_DEG (metres, degrees, neither negative), e.g. 0.5,10"
         )),

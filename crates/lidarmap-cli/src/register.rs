@@ -1,9 +1,10 @@
 //! `lidarmap register A B`: sensor B's pose in sensor A's frame, as a summary or one JSON object.
 
-use crate::common::{init_threads, load_params, parse_window, read_options};
+use crate::common::{init_threads, load_params, parse_numbers, parse_window, read_options};
 use anyhow::Context;
 use lidarmap::geometry::Pose2;
 use lidarmap::io::{read_scan, write_atomic, ReadOptions, ScanSelect};
+use lidarmap::map::{NEAR_RADIUS_M, NEAR_TURN_DEG};
 use lidarmap::register::{prepare, register, register_near, Region, Registration, Status};
 use lidarmap::render::pair_svg;
 use lidarmap::scan::{Mount, Scan};
@@ -66,10 +67,10 @@ pub struct Args {
     #[arg(long, value_name = "X,Y,DEG", value_parser = parse_pose, allow_hyphen_values = true)]
     pub near: Option<Pose2>,
     /// How far from --near's position B may be [m].
-    #[arg(long, value_name = "M", default_value_t = 1.0, requires = "near")]
+    #[arg(long, value_name = "M", default_value_t = NEAR_RADIUS_M, requires = "near")]
     pub near_radius: f64,
     /// How far from --near's heading B may be turned [deg].
-    #[arg(long, value_name = "DEG", default_value_t = 15.0, requires = "near")]
+    #[arg(long, value_name = "DEG", default_value_t = NEAR_TURN_DEG, requires = "near")]
     pub near_turn: f64,
     /// Also draw the pair as SVG: both scans in A's frame at B's pose, the points in the other
     /// sensor's free space ringed, the alternatives dashed (for no_match, B at the strongest
@@ -147,14 +148,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 /// A `--near X,Y,DEG` argument: metres, metres, degrees.
 fn parse_pose(s: &str) -> Result<Pose2, String> {
-    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    let numbers: Option<Vec<f64>> = parts
-        .iter()
-        .map(|t| t.parse::<f64>().ok().filter(|v| v.is_finite()))
-        .collect();
-    match numbers.as_deref() {
-        Some(&[x, y, deg]) => Ok(Pose2::new(x, y, deg.to_radians())),
-        _ => Err(format!(
+    match parse_numbers::<3>(s) {
+        Some([x, y, deg]) => Ok(Pose2::new(x, y, deg.to_radians())),
+        None => Err(format!(
             "\"{s}\" is not X,Y,DEG (metres, metres, degrees), e.g. 3.2,-1.5,90"
         )),
     }

@@ -25,7 +25,7 @@
 //! ```
 //!
 //! **Rough poses.** A pair of sensors that both have `near` is searched only where their rough
-//! poses allow ([`SensorSpec::pair_region`]); other pairs are searched everywhere.
+//! poses allow ([`pair_region`]); other pairs are searched everywhere.
 //!
 //! **Pitch sign.** `pitch_deg > 0` tilts the sensor's x axis down toward the floor (nose down), as
 //! [`Mount`] and the ROS outputs take it: a forward beam of range d drops by d·sin φ.
@@ -126,16 +126,18 @@ pub struct SensorSpec {
     pub near: Option<Region>,
 }
 
-/// [`SensorSpec::pair_region`] of two sensors' rough poses.
+/// Where B may be in A's frame given both sensors' rough poses: around `a.around⁻¹ ·
+/// b.around`, as far as both radii plus what A's yaw error does over the distance between them,
+/// turned as far as both turns together. `None` unless both have one.
 pub fn pair_region(a: Option<Region>, b: Option<Region>) -> Option<Region> {
     let (ga, gb) = (a?, b?);
     let around = ga.around.inverse() * gb.around;
     let lever = around.translation().norm();
-    let turn_a = ga.turn_deg.min(180.0).to_radians();
+    let turn_a = ga.turn_deg.to_radians();
     Some(Region {
         around,
         radius_m: ga.radius_m + gb.radius_m + lever * 2.0 * (turn_a / 2.0).sin(),
-        turn_deg: (ga.turn_deg + gb.turn_deg).min(180.0),
+        turn_deg: (ga.turn_deg + gb.turn_deg).min(Region::MAX_TURN_DEG),
     })
 }
 
@@ -145,13 +147,6 @@ pub const NEAR_RADIUS_M: f64 = 1.0;
 pub const NEAR_TURN_DEG: f64 = 15.0;
 
 impl SensorSpec {
-    /// Where `b` may be in `a`'s frame given both rough poses: around `a.near⁻¹ · b.near`, as far
-    /// as both radii plus what `a`'s yaw error does over the distance between them, turned as
-    /// far as both turns together. `None` unless both have `near`.
-    pub fn pair_region(a: &SensorSpec, b: &SensorSpec) -> Option<Region> {
-        pair_region(a.near, b.near)
-    }
-
     /// A level sensor at unknown height reading all of `scan`.
     pub fn level(name: impl Into<String>, scan: impl Into<PathBuf>) -> SensorSpec {
         SensorSpec {
@@ -472,7 +467,7 @@ impl Checker<'_> {
     }
 
     /// Sensor `i`'s rough pose: `near` three finite numbers, its radius and turn positive (at
-    /// most 1000 m and 180°), neither without `near`.
+    /// most [`Region::MAX_RADIUS_M`] and [`Region::MAX_TURN_DEG`]), neither without `near`.
     fn near(&self, i: usize, s: &RawSensor) -> Result<Option<Region>, SiteError> {
         let Some(near) = &s.near else {
             for (k, v) in [
@@ -509,8 +504,18 @@ impl Checker<'_> {
         };
         Ok(Some(Region {
             around: Pose2::new(x, y, yaw_deg.to_radians()),
-            radius_m: bounded(&s.near_radius_m, "near_radius_m", NEAR_RADIUS_M, 1000.0)?,
-            turn_deg: bounded(&s.near_turn_deg, "near_turn_deg", NEAR_TURN_DEG, 180.0)?,
+            radius_m: bounded(
+                &s.near_radius_m,
+                "near_radius_m",
+                NEAR_RADIUS_M,
+                Region::MAX_RADIUS_M,
+            )?,
+            turn_deg: bounded(
+                &s.near_turn_deg,
+                "near_turn_deg",
+                NEAR_TURN_DEG,
+                Region::MAX_TURN_DEG,
+            )?,
         }))
     }
 

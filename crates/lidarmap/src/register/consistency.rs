@@ -446,7 +446,7 @@ fn verdict(
 /// other scan confirms at none of the reference poses (at most half its points agree at each).
 /// A pillar both sensors saw is confirmed at the true pose; a person who walked by is confirmed
 /// nowhere. The free-space test forgives them ([`Strictness::forgiving`]).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub(crate) struct PassersBy {
     /// Per point of A.
     a: Vec<bool>,
@@ -461,14 +461,17 @@ impl PassersBy {
         a: &PreparedScan,
         b: &PreparedScan,
         references: &[Pose2],
+        params: &ConsistencyParams,
         strictness: Strictness,
         max_extent_m: f64,
     ) -> PassersBy {
         let inverse: Vec<Pose2> = references.iter().map(Pose2::inverse).collect();
-        let tol = strictness.agree_tol_m;
+        let one_way = |dst, src, at: &[Pose2]| {
+            unconfirmed_small_objects(dst, src, at, params, &strictness, max_extent_m)
+        };
         PassersBy {
-            b: unconfirmed_small_objects(a, b, references, tol, max_extent_m),
-            a: unconfirmed_small_objects(b, a, &inverse, tol, max_extent_m),
+            b: one_way(a, b, references),
+            a: one_way(b, a, &inverse),
         }
     }
 }
@@ -479,7 +482,8 @@ fn unconfirmed_small_objects(
     dst: &PreparedScan,
     src: &PreparedScan,
     dst_from_src_references: &[Pose2],
-    agree_tol_m: f64,
+    params: &ConsistencyParams,
+    strictness: &Strictness,
     max_extent_m: f64,
 ) -> Vec<bool> {
     let points = &src.view.points;
@@ -489,12 +493,11 @@ fn unconfirmed_small_objects(
         .iter()
         .map(|pose| (pose.rotation(), pose.translation()))
         .collect();
+    // Only agreement matters here: forgiven, the free-space test is skipped.
     let agrees_at = |(rot, t): &(crate::geometry::Rotation, crate::geometry::Vector),
                      idx: usize| {
         let q = Point::from(rot.apply(&points[idx].coords) + t);
-        dst.polar
-            .beam(crate::geometry::fast_atan2(q.y, q.x))
-            .is_some_and(|k| agrees(dst, k, &q, &Point::from(*t), agree_tol_m))
+        verdict(dst, &q, &Point::from(*t), params, strictness, true) == Verdict::Agrees
     };
     for g in &src.features.groups {
         if (points[g.last] - points[g.first]).norm() > max_extent_m {
@@ -631,7 +634,7 @@ mod tests {
         // The surface of each scan in the other's free space at `pose` that is forgiven when
         // the passers-by are judged at `references`: (B's in A, A's in B).
         let forgiven = |pose: &Pose2, references: &[Pose2], max_extent_m: f64| {
-            let passers_by = PassersBy::new(&a, &b, references, strict, max_extent_m);
+            let passers_by = PassersBy::new(&a, &b, references, &params, strict, max_extent_m);
             let plain = check_consistency(&a, &b, pose, &params, strict);
             let forgiving = check_consistency(&a, &b, pose, &params, strict.forgiving(&passers_by));
             (
@@ -646,7 +649,7 @@ mod tests {
         assert!(b_in_a > 0.2 && b_in_a < 0.8, "{b_in_a}");
         assert_eq!(a_in_b, 0.0);
         // Nothing else is: forgiven, the truth is clean.
-        let passers_by = PassersBy::new(&a, &b, &[truth], strict, 0.5);
+        let passers_by = PassersBy::new(&a, &b, &[truth], &params, strict, 0.5);
         let check = check_consistency(&a, &b, &truth, &params, strict.forgiving(&passers_by));
         assert_eq!(check.violating_m(), 0.0);
         // B moved 1 m west: its pillar lands in A's free space. Judged against the truth (or

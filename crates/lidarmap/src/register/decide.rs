@@ -309,26 +309,29 @@ pub struct Region {
 }
 
 impl Region {
+    /// Largest radius accepted [m] …
+    pub const MAX_RADIUS_M: f64 = 1000.0;
+    /// … and largest turn [deg].
+    pub const MAX_TURN_DEG: f64 = 180.0;
+
     /// True when `pose` is in the region.
     pub fn contains(&self, pose: &Pose2) -> bool {
         let (dt, dr) = pose.distance_to(&self.around);
         dt <= self.radius_m && dr <= self.turn_deg.to_radians()
     }
 
-    /// Checks the region: a finite pose, a radius in (0, 1000] m and a turn in (0, 180]°.
+    /// Checks the region: a finite pose, a radius in (0, [`MAX_RADIUS_M`](Self::MAX_RADIUS_M)]
+    /// and a turn in (0, [`MAX_TURN_DEG`](Self::MAX_TURN_DEG)].
     pub fn validate(&self) -> Result<(), crate::ParamError> {
-        let finite = [self.around.x, self.around.y, self.around.theta]
-            .iter()
-            .all(|v| v.is_finite());
-        if !finite {
+        if !self.around.is_finite() {
             return Err(crate::ParamError {
                 name: "region.around",
                 value: format!("{:?}", self.around),
                 reason: "must be a finite pose",
             });
         }
-        check_range("region.radius_m", self.radius_m, 0.0, 1000.0)?;
-        check_range("region.turn_deg", self.turn_deg, 0.0, 180.0)
+        check_range("region.radius_m", self.radius_m, 0.0, Self::MAX_RADIUS_M)?;
+        check_range("region.turn_deg", self.turn_deg, 0.0, Self::MAX_TURN_DEG)
     }
 }
 
@@ -831,6 +834,7 @@ fn rivals_but_for_passers_by(
         a,
         b,
         std::slice::from_ref(&best.a_from_b),
+        &params.consistency,
         strict,
         d.passer_by_m,
     );

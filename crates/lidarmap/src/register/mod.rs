@@ -168,8 +168,8 @@ pub fn register_near(
         .filter(|hyp| loose.contains(&hyp.a_from_b))
         .collect();
     let voted = hypotheses.len();
-    if region_grid_len(region, h) <= MAX_REGION_GRID_POSES {
-        hypotheses.extend(region_grid(region, h).map(|a_from_b| Hypothesis {
+    if let Some(grid) = region_grid(region, h) {
+        hypotheses.extend(grid.into_iter().map(|a_from_b| Hypothesis {
             a_from_b,
             votes: 0.0,
         }));
@@ -192,41 +192,39 @@ pub fn register_near(
 /// region's, whose grid about doubles the time of a pair.
 pub const MAX_REGION_GRID_POSES: usize = 20_000;
 
-/// How many poses [`region_grid`] gives, without making them.
-fn region_grid_len(region: &Region, params: &HypothesisParams) -> usize {
-    let n_xy = (region.radius_m / params.translation_cell_m).floor();
-    let n_theta = (region.turn_deg / params.rotation_bin_deg).floor();
-    if n_xy > 1e4 || n_theta > 1e4 {
-        return usize::MAX;
-    }
-    let (n_xy, cell) = (n_xy as i64, params.translation_cell_m);
-    let per_rotation = (-n_xy..=n_xy)
-        .flat_map(|i| (-n_xy..=n_xy).map(move |j| (i, j)))
-        .filter(|&(i, j)| (i as f64 * cell).hypot(j as f64 * cell) <= region.radius_m)
-        .count();
-    per_rotation * (2 * n_theta as usize + 1)
-}
-
-/// Poses a translation cell and a rotation bin apart covering `region` [m, rad].
-fn region_grid<'a>(
-    region: &'a Region,
-    params: &HypothesisParams,
-) -> impl Iterator<Item = crate::geometry::Pose2> + 'a {
+/// Poses a translation cell and a rotation bin apart covering `region` [m, rad]; `None` when
+/// they would be more than [`MAX_REGION_GRID_POSES`].
+fn region_grid(region: &Region, params: &HypothesisParams) -> Option<Vec<crate::geometry::Pose2>> {
     let cell = params.translation_cell_m;
     let bin = params.rotation_bin_deg;
-    let n_xy = (region.radius_m / cell).floor() as i64;
-    let n_theta = (region.turn_deg / bin).floor() as i64;
+    let n_xy = (region.radius_m / cell).floor();
+    let n_theta = (region.turn_deg / bin).floor();
+    // Cheaply too many: the square inscribed in the disk alone holds (2⌊n/√2⌋ + 1)² cells per
+    // rotation (and this bounds the loops below).
+    let inscribed = 2.0 * (n_xy / std::f64::consts::SQRT_2).floor() + 1.0;
+    if inscribed * inscribed * (2.0 * n_theta + 1.0) > MAX_REGION_GRID_POSES as f64 {
+        return None;
+    }
+    let (n_xy, n_theta) = (n_xy as i64, n_theta as i64);
+    let offsets: Vec<(f64, f64)> = (-n_xy..=n_xy)
+        .flat_map(|i| (-n_xy..=n_xy).map(move |j| (i as f64 * cell, j as f64 * cell)))
+        .filter(|(dx, dy)| dx.hypot(*dy) <= region.radius_m)
+        .collect();
+    let rotations = (2 * n_theta + 1) as usize;
+    if offsets.len() * rotations > MAX_REGION_GRID_POSES {
+        return None;
+    }
     let c = region.around;
-    (-n_theta..=n_theta).flat_map(move |k| {
-        let theta = c.theta + (k as f64 * bin).to_radians();
-        (-n_xy..=n_xy).flat_map(move |i| {
-            (-n_xy..=n_xy).filter_map(move |j| {
-                let (dx, dy) = (i as f64 * cell, j as f64 * cell);
-                (dx.hypot(dy) <= region.radius_m)
-                    .then(|| crate::geometry::Pose2::new(c.x + dx, c.y + dy, theta))
+    Some(
+        (-n_theta..=n_theta)
+            .flat_map(|k| {
+                let theta = c.theta + (k as f64 * bin).to_radians();
+                offsets
+                    .iter()
+                    .map(move |(dx, dy)| crate::geometry::Pose2::new(c.x + dx, c.y + dy, theta))
             })
-        })
-    })
+            .collect(),
+    )
 }
 
 /// The strict consistency test (§3.5) of one pose: support, overlap and violations.
@@ -366,8 +364,7 @@ mod tests {
     fn the_region_grid_covers_the_region_a_cell_and_a_bin_apart() {
         let h = HypothesisParams::default();
         let region = near(Pose2::new(1.0, 2.0, 0.3));
-        let grid: Vec<Pose2> = region_grid(&region, &h).collect();
-        assert_eq!(grid.len(), region_grid_len(&region, &h));
+        let grid = region_grid(&region, &h).expect("the default region is gridded");
         assert_eq!(
             grid.len(),
             81 * 31,
@@ -387,7 +384,7 @@ mod tests {
             radius_m: 1000.0,
             ..region
         };
-        assert!(region_grid_len(&huge, &h) > MAX_REGION_GRID_POSES);
+        assert!(region_grid(&huge, &h).is_none());
     }
 
     #[test]
