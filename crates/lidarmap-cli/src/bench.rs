@@ -46,9 +46,10 @@ pub struct Common {
     /// Configuration file (TOML; see `lidarmap config --defaults`).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Seed of every random choice.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    /// Seed of every random choice; several, comma separated, pool the pairs each draws (the
+    /// defaults were tuned on seed 1: others are held out).
+    #[arg(long, value_delimiter = ',', default_values_t = [1u64], value_name = "SEED")]
+    pub seed: Vec<u64>,
     /// Worker threads for each registration [default: all cores]; pairs run one after another so
     /// the times are those of one registration.
     #[arg(long, value_name = "N")]
@@ -152,18 +153,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             if a.fuse == 0 {
                 bail!("--fuse 0: at least one scan per sensor");
             }
+            // Before drawing the pairs, which run on the pool too.
+            init_threads(a.common.threads)?;
             let data = data_dir(&a.common, false)?;
-            let pairs = sim_pairs(
-                data.as_deref(),
-                &SimPairParams {
-                    placements_per_world: a.placements,
-                    pairs_per_band: a.per_band,
-                    people: a.people,
-                    fused_scans: a.fuse,
-                    tilted: a.tilted,
-                    seed: a.common.seed,
-                },
-            );
+            let pairs = drawn(&a.common.seed, |seed| {
+                sim_pairs(
+                    data.as_deref(),
+                    &SimPairParams {
+                        placements_per_world: a.placements,
+                        pairs_per_band: a.per_band,
+                        people: a.people,
+                        fused_scans: a.fuse,
+                        tilted: a.tilted,
+                        seed,
+                    },
+                )
+            });
             let fused = if a.fuse > 1 {
                 format!(", median of {} scans per sensor", a.fuse)
             } else {
@@ -182,8 +187,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let Some(data) = data_dir(&c.common, true)? else {
                 bail!("no data folder: pass --data DIR (the folder holding carmen-*/)");
             };
-            let pairs = carmen_pairs(&data, c.per_band, c.common.seed);
-            if pairs.is_empty() {
+            init_threads(c.common.threads)?;
+            let pairs = drawn(&c.common.seed, |seed| carmen_pairs(&data, c.per_band, seed));
+            if pairs.pairs.is_empty() {
                 bail!("{}: no CARMEN logs found", data.display());
             }
             let title = format!("Real CARMEN scan pairs ({})", data.display());
@@ -259,6 +265,26 @@ fn map_report(args: MapArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Pairs drawn with each seed, in seed order, each with its seed and its number among that
+/// seed's pairs (what its rough guess is drawn from, as in a report of that seed alone).
+struct Drawn {
+    pairs: Vec<EvalPair>,
+    origin: Vec<(u64, usize)>,
+}
+
+fn drawn(seeds: &[u64], draw: impl Fn(u64) -> Vec<EvalPair>) -> Drawn {
+    let mut all = Drawn {
+        pairs: Vec::new(),
+        origin: Vec::new(),
+    };
+    for &seed in seeds {
+        let pairs = draw(seed);
+        all.origin.extend((0..pairs.len()).map(|i| (seed, i)));
+        all.pairs.extend(pairs);
+    }
+    all
+}
+
 fn data_dir(common: &Common, required: bool) -> anyhow::Result<Option<PathBuf>> {
     data_dir_of(common.data.as_ref(), required)
 }
@@ -275,19 +301,20 @@ fn data_dir_of(data: Option<&PathBuf>, required: bool) -> anyhow::Result<Option<
 
 fn report(
     title: &str,
-    pairs: &[EvalPair],
+    drawn: &Drawn,
     common: &Common,
     tolerances: Tolerances,
 ) -> anyhow::Result<()> {
-    init_threads(common.threads)?;
+    let pairs = &drawn.pairs;
     let params = load_params(common.config.as_deref())?;
     let started = Instant::now();
     let near = |i: usize| {
         common.near_error.map(|error| {
+            let (seed, index) = drawn.origin[i];
             guessed_region(
                 &pairs[i],
-                i,
-                common.seed,
+                index,
+                seed,
                 error,
                 (common.near_radius, common.near_turn),
             )
@@ -319,10 +346,10 @@ fn report(
         None => println!("## {title}\n"),
     }
     println!(
-        "{} pairs from {} sources, seed {}, {} threads, {elapsed_s:.1} s\n",
+        "{} pairs from {} sources, {}, {} threads, {elapsed_s:.1} s\n",
         outcomes.len(),
         sources(&outcomes).len() + usize::from(!designed.is_empty()),
-        common.seed,
+        seeds_label(&common.seed),
         rayon::current_num_threads(),
     );
     print!("{}", table.to_markdown());
@@ -379,6 +406,15 @@ fn report(
         }
     }
     Ok(())
+}
+
+/// "seed 1", or "seeds 2, 3, 4".
+fn seeds_label(seeds: &[u64]) -> String {
+    let list: Vec<String> = seeds.iter().map(u64::to_string).collect();
+    match list.len() {
+        1 => format!("seed {}", list[0]),
+        _ => format!("seeds {}", list.join(", ")),
+    }
 }
 
 /// True when the report counts the outcome against the registration: a false `matched`, or a

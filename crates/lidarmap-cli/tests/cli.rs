@@ -140,6 +140,51 @@ fn register_json_recovers_the_simulated_pose() {
     assert!(v["time_ms"].as_f64().unwrap() > 0.0);
 }
 
+/// `lidarmap bench accuracy` on a few pairs of the bundled worlds only (`no_data`: an empty
+/// folder), with `more` arguments.
+fn small_bench(no_data: &Path, more: &[&str]) -> Output {
+    let mut args = vec![
+        "bench",
+        "accuracy",
+        "--data",
+        path_str(no_data),
+        "--placements",
+        "3",
+        "--per-band",
+        "1",
+    ];
+    args.extend_from_slice(more);
+    lidarmap(&args)
+}
+
+/// The "N pairs from M sources, seed(s) …, T threads" line of a pair report.
+fn report_counts(o: &Output) -> (usize, String) {
+    assert!(o.status.success(), "stderr: {}", stderr(o));
+    let out = stdout(o);
+    let line = out
+        .lines()
+        .find(|l| l.contains(" pairs from "))
+        .unwrap_or_else(|| panic!("{out}"))
+        .to_string();
+    (line.split(' ').next().unwrap().parse().unwrap(), line)
+}
+
+#[test]
+fn bench_pools_the_pairs_of_several_seeds_on_the_threads_asked_for() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("no-data");
+    std::fs::create_dir(&empty).unwrap();
+    let run =
+        |seeds: &str| report_counts(&small_bench(&empty, &["--threads", "1", "--seed", seeds]));
+    let (one, line) = run("1");
+    assert!(line.contains("seed 1, 1 threads"), "{line}");
+    let (two, _) = run("2");
+    let (both, line) = run("1,2");
+    assert!(line.contains("seeds 1, 2, 1 threads"), "{line}");
+    assert!(one > 0 && two > 0);
+    assert_eq!(both, one + two);
+}
+
 #[test]
 fn bench_export_writes_the_pairs_counted_against_and_each_reruns_to_its_listed_error() {
     let dir = tempfile::tempdir().unwrap();
@@ -149,20 +194,10 @@ fn bench_export_writes_the_pairs_counted_against_and_each_reruns_to_its_listed_e
     // against the registration, exported, and rerun below.
     let config = dir.path().join("strict.toml");
     std::fs::write(&config, "[decision]\nmax_position_std_m = 0.0001\n").unwrap();
-    let o = lidarmap(&[
-        "bench",
-        "accuracy",
-        "--data",
-        path_str(&empty),
-        "--placements",
-        "3",
-        "--per-band",
-        "1",
-        "--config",
-        path_str(&config),
-        "--export",
-        path_str(&out),
-    ]);
+    let o = small_bench(
+        &empty,
+        &["--config", path_str(&config), "--export", path_str(&out)],
+    );
     assert!(o.status.success(), "stderr: {}", stderr(&o));
     let listing = std::fs::read_to_string(out.join("pairs.md")).unwrap();
     // | # | source | overlap | status | error m | error ° | truth x | truth y | truth θ | mounts |

@@ -129,6 +129,14 @@ pub const COMMENTS: &[(&str, &str)] = &[
         "A pose only that search found (no candidate from the `scored` strongest refined to it) counts, as the answer or as an alternative, only when its evidence (surface agreeing minus 10x surface in the other's free space) is at least this share of both scans' surface: the more poses tested, the likelier one fits by chance [-].",
     ),
     (
+        "decision.clean_candidates",
+        "When none of the strongest candidates is consistent once refined, up to this many more are refined: the best of those the coarse test found clean (none of either scan's surface in the other's free space, at least min_agreeing_m agreeing) that the strongest crowded out. A wrong pose that lays long walls over each other explains more at the coarse tolerance, contradictions and all, than the truth of a pair that shares little [-]. 0: none.",
+    ),
+    (
+        "decision.clean_min_evidence",
+        "A pose only those found counts only when, refined, it is still clean and its evidence (surface agreeing minus 10x surface in the other's free space) is at least this share of both scans' surface [-].",
+    ),
+    (
         "decision.full_rotation_point_peaks",
         "At each of the strongest `point_rotations` rotations, this many hypotheses more from point pairs (two points on a surface, their normals agreeing, vote for the translation that puts one on the other): where two scans share shelves, desks and door frames rather than walls long enough for a segment in both, line pairs and edge points miss the translation; they count as found by the full rotations [-]. 0: none.",
     ),

@@ -7,7 +7,9 @@
 //!    (§3.5) with a tolerance fit for an unrefined pose and ranked by the surface that agrees
 //!    minus the surface that contradicts; the first few *distinct* survivors (more than
 //!    `distinct_m` or `distinct_deg` apart) go on. One of the strongest that fails is aligned
-//!    briefly and tested again (a vote peak can sit half a metre from its pose). The paper's
+//!    briefly and tested again (a vote peak can sit half a metre from its pose). The best
+//!    `clean_candidates` distinct ones the coarse test found clean (nothing in free space), beyond
+//!    those, are held in reserve. The paper's
 //!    MATCH (eq. 14) is computed for the poses that are refined and reported with the result,
 //!    but does not rank: it rewards aligned segments wherever they are, and ranks wall-rich
 //!    wrong poses too high at low overlap.
@@ -16,7 +18,9 @@
 //!    overlap and its violation ratio.
 //! 3. **Judge.** A pose only the full rotations found (none of the strongest by votes refined to
 //!    it) counts only when its evidence is at least `full_rotation_min_evidence` of both scans'
-//!    surface. The best-supported consistent candidate is
+//!    surface. When no candidate is consistent and supported enough, the reserve is refined too
+//!    and all are judged again; a pose only the reserve found counts only when it is still clean
+//!    refined, with evidence of at least `clean_min_evidence` of both scans' surface. The best-supported consistent candidate is
 //!    - `matched` when it has enough agreeing points, its pose is well determined (the
 //!      covariance's largest position and heading deviations are small: a bare corridor is not)
 //!      and no distinct consistent alternative comes within `ambiguity_ratio` of its evidence,
@@ -92,6 +96,18 @@ pub struct DecisionParams {
     /// shift at 9 % overlap matched, support 0.22; with the support alone, a tilted pair 3 m off
     /// with 0.67 m in free space, support 0.36) [-].
     pub full_rotation_min_evidence: f64,
+    /// When none of the strongest candidates is consistent once refined, up to this many more
+    /// are refined: the best of those the coarse test found clean (none of either scan's surface
+    /// in the other's free space, at least `min_agreeing_m` agreeing) that the strongest crowded
+    /// out. A wrong pose that lays long walls over each other explains more at the coarse
+    /// tolerance, contradictions and all, than the truth of a pair that shares little (an L
+    /// corridor's two arms laid over each other, against a truth at 15–30 % overlap) [-].
+    /// 0: none.
+    pub clean_candidates: usize,
+    /// A pose only those found counts only when, refined, it is still clean and its evidence is
+    /// at least this share of both scans' surface (the more poses refined, the likelier one fits
+    /// by chance) [-].
+    pub clean_min_evidence: f64,
     /// At each of the strongest `point_rotations` rotations, this many hypotheses more from
     /// point pairs (two points on a surface, their normals agreeing, vote for the translation that
     /// puts one on the other): where two scans share shelves, desks and door frames rather than
@@ -184,6 +200,8 @@ impl Default for DecisionParams {
             full_rotations: 8,
             full_rotation_min_evidence: 0.3,
             full_rotation_point_peaks: 12,
+            clean_candidates: 8,
+            clean_min_evidence: 0.2,
             point_rotations: 12,
             refined: 16,
             min_coarse_share: 0.3,
@@ -222,6 +240,18 @@ impl DecisionParams {
         check_closed(
             "decision.full_rotation_min_evidence",
             self.full_rotation_min_evidence,
+            0.0,
+            1.0,
+        )?;
+        check_closed(
+            "decision.clean_candidates",
+            self.clean_candidates as f64,
+            0.0,
+            1e4,
+        )?;
+        check_closed(
+            "decision.clean_min_evidence",
+            self.clean_min_evidence,
             0.0,
             1.0,
         )?;
@@ -445,7 +475,30 @@ impl Doubt {
 pub(crate) struct Candidate {
     pub(crate) a_from_b: Pose2,
     coarse_rank: f64,
+    /// The coarse test found none of either scan's surface in the other's free space, with at
+    /// least `min_agreeing_m` agreeing.
+    clean: bool,
     beyond_votes: bool,
+    /// Only in the shortlist's clean reserve.
+    reserve: bool,
+}
+
+/// The shortlist: the strongest distinct candidates, and the clean ones they crowded out, to be
+/// refined when none of the strongest is consistent.
+pub(crate) struct Shortlist {
+    pub(crate) strongest: Vec<Candidate>,
+    pub(crate) clean: Vec<Candidate>,
+}
+
+impl Shortlist {
+    /// Only the candidates `keep` accepts.
+    pub(crate) fn filter(self, keep: impl Fn(&Pose2) -> bool) -> Shortlist {
+        let only = |v: Vec<Candidate>| v.into_iter().filter(|c| keep(&c.a_from_b)).collect();
+        Shortlist {
+            strongest: only(self.strongest),
+            clean: only(self.clean),
+        }
+    }
 }
 
 /// Step 1: test the strongest hypotheses by a coarse consistency test (§3.5); keep the best
@@ -455,7 +508,7 @@ pub(crate) fn shortlist(
     b: &PreparedScan,
     hypotheses: &[Hypothesis],
     params: &RegisterParams,
-) -> Vec<Candidate> {
+) -> Shortlist {
     let d = &params.decision;
     let coarse = Strictness::coarse(&params.consistency);
     let test = |a_from_b: &Pose2| {
@@ -470,7 +523,9 @@ pub(crate) fn shortlist(
         Some(Candidate {
             a_from_b: *a_from_b,
             coarse_rank: evidence_m(&check, COARSE_CONTRADICTION_WEIGHT),
+            clean: check.violating_m() == 0.0 && check.agreeing_m() >= d.min_agreeing_m,
             beyond_votes: false,
+            reserve: false,
         })
     };
     let align = RefineParams {
@@ -516,7 +571,26 @@ pub(crate) fn shortlist(
                 })
         })
         .collect();
+    let clean: Vec<Candidate> = scored
+        .iter()
+        .filter(|c| c.clean)
+        .map(|c| Candidate {
+            reserve: true,
+            ..*c
+        })
+        .collect();
     let mut kept = keep_distinct(scored, d);
+    // The clean ones the strongest crowded out, best first, however weak beside the strongest.
+    let all_clean = DecisionParams {
+        min_coarse_share: 0.0,
+        refined: usize::MAX,
+        ..d.clone()
+    };
+    let clean: Vec<Candidate> = keep_distinct(clean, &all_clean)
+        .into_iter()
+        .filter(|c| kept.iter().all(|k| d.distinct(&k.a_from_b, &c.a_from_b)))
+        .take(d.clean_candidates)
+        .collect();
     // The point-pair family at the strongest rotations, where no line-pair or edge-point
     // hypothesis tested above is within a cell at that rotation; its distinct survivors join
     // those kept, at most POINT_CANDIDATES of them, so that they never crowd out a candidate of
@@ -560,7 +634,10 @@ pub(crate) fn shortlist(
         .take(POINT_CANDIDATES)
         .collect();
     kept.extend(extra);
-    kept
+    Shortlist {
+        strongest: kept,
+        clean,
+    }
 }
 
 /// Distinct candidates the point-pair family adds to the shortlist, at most [-].
@@ -617,6 +694,7 @@ fn evidence_m(check: &Consistency, contradiction_weight: f64) -> f64 {
 struct Refined {
     a_from_b: Pose2,
     beyond_votes: bool,
+    reserve: bool,
     check: Consistency,
     covariance: nalgebra::Matrix3<f64>,
     iterations: usize,
@@ -629,16 +707,15 @@ const RANKING_ITERATIONS: usize = 20;
 const RANKING_CONVERGED_M: f64 = 1e-4;
 const RANKING_CONVERGED_DEG: f64 = 1e-3;
 
-/// Steps 2–3: refine, test strictly, judge.
+/// Steps 2–3: refine, test strictly, judge; when none of the strongest candidates is
+/// consistent, the clean reserve is refined too and all are judged again.
 pub(crate) fn judge(
     a: &PreparedScan,
     b: &PreparedScan,
-    candidates: &[Candidate],
+    shortlist: &Shortlist,
     params: &RegisterParams,
     region: Option<&Region>,
 ) -> Registration {
-    let d = &params.decision;
-    let inside = |p: &Pose2| region.is_none_or(|g| g.contains(p));
     let strict = Strictness::strict(&params.consistency);
     // 2. A quick refinement of every candidate ranks them (to a millimetre: enough to rank);
     //    the winner is refined in full from its quick pose. (Starting that at the final gate
@@ -651,13 +728,42 @@ pub(crate) fn judge(
         converged_deg: params.refine.converged_deg.max(RANKING_CONVERGED_DEG),
         ..params.refine.clone()
     };
-    let mut refined: Vec<Refined> = candidates
-        .par_iter()
-        .map(|c| Refined {
-            beyond_votes: c.beyond_votes,
-            ..refine_one(a, b, &c.a_from_b, &quick, params, strict)
-        })
-        .collect();
+    let refine_all = |candidates: &[Candidate]| -> Vec<Refined> {
+        candidates
+            .par_iter()
+            .map(|c| Refined {
+                beyond_votes: c.beyond_votes,
+                reserve: c.reserve,
+                ..refine_one(a, b, &c.a_from_b, &quick, params, strict)
+            })
+            .collect()
+    };
+    let mut refined = refine_all(&shortlist.strongest);
+    let first = conclude(a, b, refined.clone(), params, region, &quick);
+    if first.doubt != Some(Doubt::NothingConsistent) || shortlist.clean.is_empty() {
+        return first;
+    }
+    refined.extend(refine_all(&shortlist.clean));
+    let second = conclude(a, b, refined, params, region, &quick);
+    if second.status == Status::NoMatch {
+        first
+    } else {
+        second
+    }
+}
+
+/// Step 3 on refined candidates.
+fn conclude(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    mut refined: Vec<Refined>,
+    params: &RegisterParams,
+    region: Option<&Region>,
+    quick: &RefineParams,
+) -> Registration {
+    let d = &params.decision;
+    let inside = |p: &Pose2| region.is_none_or(|g| g.contains(p));
+    let strict = Strictness::strict(&params.consistency);
     // Most evidence first; refinement may bring two candidates to one pose: keep the better.
     refined.sort_by(|x, y| y.evidence().total_cmp(&x.evidence()));
     let mut distinct: Vec<Refined> = Vec::new();
@@ -666,13 +772,16 @@ pub(crate) fn judge(
             .iter_mut()
             .find(|k| !d.distinct(&k.a_from_b, &r.a_from_b))
         {
+            // A strong candidate refined near it vouches for a pose only the full rotations
+            // found; not for one only the clean reserve found: that the strongest refine near a
+            // pose but not onto it is no evidence for it.
             k.beyond_votes &= r.beyond_votes;
         } else {
             distinct.push(r);
         }
     }
-    // A pose only the full rotations found counts only with more evidence (multiple testing);
-    // with a region, only poses in it count.
+    // A pose only the full rotations or the clean reserve found counts only with more evidence
+    // (multiple testing); with a region, only poses in it count.
     distinct.retain(|r| r.vouched(d) && inside(&r.a_from_b));
     let acceptable = |r: &Refined| {
         r.check.violation_ratio() <= params.consistency.max_violation_ratio
@@ -738,7 +847,7 @@ pub(crate) fn judge(
             best
         }
     };
-    let best = in_region_or(slide(a, b, best, &quick, params, strict), best);
+    let best = in_region_or(slide(a, b, best, quick, params, strict), best);
     let best = in_region_or(scan_weak_axis(a, b, best, params, strict), best);
     // 5. Against that final pose (before the slide a corridor's answer can explain half of what
     //    it does after), an alternative at its heading that explains more, and still distinct
@@ -880,10 +989,14 @@ fn origin_hidden(dst: &PreparedScan, dst_from_src: &Pose2) -> bool {
 impl Refined {
     /// Whether it may count: found among the strongest by votes, or, for a pose only the full
     /// rotations found, with evidence of at least `full_rotation_min_evidence` of both scans'
-    /// surface.
+    /// surface, and for one only the clean reserve found, still clean once refined (nothing in
+    /// the other's free space) and with `clean_min_evidence`.
     fn vouched(&self, d: &DecisionParams) -> bool {
         let tested = self.check.b_in_a.tested_m + self.check.a_in_b.tested_m;
-        !self.beyond_votes || self.evidence() >= d.full_rotation_min_evidence * tested
+        (!self.beyond_votes || self.evidence() >= d.full_rotation_min_evidence * tested)
+            && (!self.reserve
+                || (self.check.violating_m() == 0.0
+                    && self.evidence() >= d.clean_min_evidence * tested))
     }
 
     /// True when the covariance's largest position and heading deviations are small.
@@ -1229,6 +1342,7 @@ fn tested(
     Refined {
         a_from_b: r.a_from_b,
         beyond_votes: false,
+        reserve: false,
         check: check_consistency(a, b, &r.a_from_b, &params.consistency, strict),
         covariance: r.covariance,
         iterations: r.iterations,
@@ -1239,7 +1353,9 @@ fn tested(
 mod tests {
     use super::*;
     use crate::register::consistency::Tally;
-    use crate::register::test_pairs::office_pair;
+    use crate::register::test_pairs::{office_pair, simulated_pair};
+    use crate::register::{generate_hypotheses, register};
+    use crate::sim::WorldKind;
     use nalgebra::{Matrix3, Vector3};
 
     /// A refined candidate with `agree_m` of agreeing and `violate_m` of contradicting surface
@@ -1254,6 +1370,7 @@ mod tests {
         Refined {
             a_from_b: Pose2::IDENTITY,
             beyond_votes: false,
+            reserve: false,
             check: Consistency {
                 b_in_a: tally,
                 a_in_b: tally,
@@ -1337,7 +1454,9 @@ mod tests {
         let c = |x: f64, coarse_rank: f64| Candidate {
             a_from_b: Pose2::new(x, 0.0, 0.0),
             coarse_rank,
+            clean: false,
             beyond_votes: false,
+            reserve: false,
         };
         let scored = vec![
             c(0.0, 5.0), // 0.2 m from a stronger one: not distinct
@@ -1385,6 +1504,43 @@ mod tests {
         assert!(beyond(strong).vouched(&d));
         assert!((stained.check.support() - 0.35).abs() < 1e-12);
         assert!(!beyond(stained).vouched(&d));
+        // Only the clean reserve found it: evidence of a fifth of the 40 m tested, 8 m.
+        assert_eq!(d.clean_min_evidence, 0.2);
+        let reserve = |r: Refined| Refined { reserve: true, ..r };
+        assert!(reserve(weak).vouched(&d));
+        assert!(!reserve(refined(7.9, 0.0, 0.01)).vouched(&d));
+        assert!(refined(7.9, 0.0, 0.01).vouched(&d));
+        assert!(!reserve(refined(10.0, 0.3, 0.01)).vouched(&d));
+        // Clean when chosen, it must stay clean refined: 1 cm in free space is too much.
+        assert!(!reserve(refined(10.0, 0.01, 0.01)).vouched(&d));
+        assert!(refined(10.0, 0.01, 0.01).vouched(&d));
+    }
+
+    #[test]
+    fn clean_candidates_the_strongest_crowd_out_are_refined_when_nothing_else_is_consistent() {
+        // Two sensors of the bundled L corridor that share about 16 % of what they see (`bench
+        // accuracy` pair 12). The strongest candidates, all metres off, explain more at the
+        // coarse tolerance than the truth, which the coarse test finds clean; none of them
+        // survives its strict test.
+        let world = WorldKind::LCorridor.scenario().world;
+        let world_from_a = Pose2::new(2.946, 0.201, 1.2539);
+        let world_from_b = Pose2::new(0.132, 6.341, -0.4468);
+        let (a, b, truth) = simulated_pair(&world, &world_from_a, &world_from_b, 2);
+        let mut params = RegisterParams::default();
+        let near_truth = |p: &Pose2| {
+            let (dt, dr) = p.distance_to(&truth);
+            dt < 0.3 && dr < 3f64.to_radians()
+        };
+        let hypotheses = generate_hypotheses(&a, &b, &params.hypotheses);
+        let list = shortlist(&a, &b, &hypotheses, &params);
+        assert!(!list.strongest.iter().any(|c| near_truth(&c.a_from_b)));
+        assert!(list.clean.iter().any(|c| near_truth(&c.a_from_b)));
+        let found = register(&a, &b, &params).unwrap();
+        assert_eq!(found.status, Status::Matched);
+        let (dt, dr) = found.a_from_b.unwrap().distance_to(&truth);
+        assert!(dt < 0.02 && dr < 0.2f64.to_radians(), "{dt} m, {dr} rad");
+        params.decision.clean_candidates = 0;
+        assert_eq!(register(&a, &b, &params).unwrap().status, Status::NoMatch);
     }
 
     #[test]
@@ -1420,6 +1576,7 @@ mod tests {
         let answer = Refined {
             a_from_b: off,
             beyond_votes: false,
+            reserve: false,
             check: check_consistency(&a, &b, &off, &params.consistency, strict),
             covariance: Matrix3::from_diagonal(&Vector3::new(0.01, 1e-4, 1e-6)),
             iterations: 1,
@@ -1564,10 +1721,11 @@ mod tests {
         without.decision.rescued = 0;
         let plain = shortlist(&a, &b, &hypotheses, &without);
         assert!(
-            plain.is_empty(),
-            "the offset pose passes the coarse test: {plain:?}"
+            plain.strongest.is_empty() && plain.clean.is_empty(),
+            "the offset pose passes the coarse test: {:?}",
+            plain.strongest
         );
-        let rescued = shortlist(&a, &b, &hypotheses, &params);
+        let rescued = shortlist(&a, &b, &hypotheses, &params).strongest;
         assert!(near_truth(&rescued), "{rescued:?} vs {truth:?}");
     }
 }

@@ -178,10 +178,8 @@ pub fn register_near(
     let mut within = params.clone();
     within.decision.scored = hypotheses.len();
     within.decision.full_rotations = 0;
-    let candidates: Vec<_> = decide::shortlist(a, b, &hypotheses, &within)
-        .into_iter()
-        .filter(|c| loose.contains(&c.a_from_b))
-        .collect();
+    let candidates =
+        decide::shortlist(a, b, &hypotheses, &within).filter(|pose| loose.contains(pose));
     let mut result = decide::judge(a, b, &candidates, &within, Some(region));
     result.diagnostics.hypotheses = voted;
     result.diagnostics.time_ms = started.elapsed().as_secs_f64() * 1e3;
