@@ -794,11 +794,16 @@ fn conclude(
         refined: distinct.len(),
         ..Default::default()
     };
+    // Refined in full, the answer is judged as its quick refinement was; a pose only the clean
+    // reserve found must still be vouched for there (clean once refined).
     let best = distinct
         .iter()
         .position(acceptable)
-        .map(|i| refine_one(a, b, &distinct[i].a_from_b, &params.refine, params, strict))
-        .filter(|r| acceptable(r) && inside(&r.a_from_b));
+        .map(|i| Refined {
+            reserve: distinct[i].reserve,
+            ..refine_one(a, b, &distinct[i].a_from_b, &params.refine, params, strict)
+        })
+        .filter(|r| acceptable(r) && inside(&r.a_from_b) && (!r.reserve || r.vouched(d)));
     let Some(best) = best else {
         return Registration {
             status: Status::NoMatch,
