@@ -581,12 +581,7 @@ pub(crate) fn shortlist(
         .collect();
     let mut kept = keep_distinct(scored, d);
     // The clean ones the strongest crowded out, best first, however weak beside the strongest.
-    let all_clean = DecisionParams {
-        min_coarse_share: 0.0,
-        refined: usize::MAX,
-        ..d.clone()
-    };
-    let clean: Vec<Candidate> = keep_distinct(clean, &all_clean)
+    let clean: Vec<Candidate> = distinct_best(clean, d, usize::MAX, 0.0)
         .into_iter()
         .filter(|c| kept.iter().all(|k| d.distinct(&k.a_from_b, &c.a_from_b)))
         .take(d.clean_candidates)
@@ -654,15 +649,27 @@ const RESCUE_POINTS: usize = 150;
 
 /// The strongest distinct candidates by coarse rank, at most `refined`, each with at least
 /// `min_coarse_share` of the strongest one's rank.
-fn keep_distinct(mut scored: Vec<Candidate>, d: &DecisionParams) -> Vec<Candidate> {
-    scored.sort_by(|x, y| y.coarse_rank.total_cmp(&x.coarse_rank));
+fn keep_distinct(scored: Vec<Candidate>, d: &DecisionParams) -> Vec<Candidate> {
     // Refining a candidate with a small share of the strongest one's coarse evidence is mostly
     // time lost: in the accuracy reports no such candidate changed a verdict (their tables are
     // the same with a cut at 35 % as without; at 50 % they change).
-    let least = d.min_coarse_share * scored.first().map_or(0.0, |c| c.coarse_rank.max(0.0));
+    distinct_best(scored, d, d.refined, d.min_coarse_share)
+}
+
+/// The strongest distinct candidates by coarse rank, at most `at_most`, each with at least
+/// `min_share` of the strongest one's rank; a candidate not distinct from a stronger one merges
+/// into it.
+fn distinct_best(
+    mut scored: Vec<Candidate>,
+    d: &DecisionParams,
+    at_most: usize,
+    min_share: f64,
+) -> Vec<Candidate> {
+    scored.sort_by(|x, y| y.coarse_rank.total_cmp(&x.coarse_rank));
+    let least = min_share * scored.first().map_or(0.0, |c| c.coarse_rank.max(0.0));
     let mut kept: Vec<Candidate> = Vec::new();
     for c in scored {
-        if kept.len() >= d.refined || c.coarse_rank < least {
+        if kept.len() >= at_most || c.coarse_rank < least {
             break;
         }
         if let Some(k) = kept
