@@ -27,12 +27,20 @@
 //!    support, then the lower index. It goes to the confidence-weighted mean of its winning
 //!    cluster (covariance: that of the cluster's most trusted member); the predictions outside
 //!    the cluster are rejected.
-//! 4. When no unplaced sensor has a prediction, the component is done. Every sensor of a
-//!    component is tried as the seed; the growth that accepts the most total confidence wins
-//!    (ties: the lower seed), as a wrong seed edge would cost its growth the edges that
-//!    contradict it.
+//! 4. When no unplaced sensor has a prediction, the component is done.
+//! 5. Every placed sensor but the seed is voted on again, with the predictions of all its
+//!    placed neighbours, and moved to its winning cluster when that has more support than the
+//!    pose it was given, until none moves; then every edge is judged against the final poses at
+//!    the later-placed of its sensors. A sensor placed on two wrong pairs that agree, before its
+//!    right pairs' sensors were placed (their own votes undecided), moves (a simulated
+//!    50-sensor yujin-office site: one sensor 3.0 m and 178° off, right pairs rejected by six
+//!    of its neighbours).
 //!
-//! Every edge is judged once, when its second sensor is placed. The accepted edges still go
+//! Every sensor of a component is tried as the seed; the growth that accepts the most total
+//! confidence wins (ties: the lower seed), as a wrong seed edge would cost its growth the edges
+//! that contradict it.
+//!
+//! Every edge is judged once, when its second sensor is placed (again after a move of step 5). The accepted edges still go
 //! through the cycle rounds ([`check_cycles`](super::cycles::check_cycles)): agreement of two
 //! predictions at one sensor is weaker than a consistent cycle through the final forest, and a
 //! rejected edge gets its second chance there.
@@ -178,8 +186,12 @@ impl Sites<'_> {
                 covariance: nalgebra::Matrix3::zeros(),
             },
         ));
+        let mut world: Vec<Option<UncertainPose>> = vec![None; n];
+        let mut order = Vec::with_capacity(n);
         while let Some((u, world_from_u)) = next {
             placed[u] = true;
+            world[u] = Some(world_from_u);
+            order.push(u);
             for &k in &self.incident[u] {
                 let v = self.other(k, u);
                 if placed[v] {
@@ -200,6 +212,133 @@ impl Sites<'_> {
                 let world_from_v = self.settle(&votes[v], v, &mut growth);
                 (v, world_from_v)
             });
+        }
+        if self.revote(&mut world, seed) {
+            growth = self.judged(&world, &order);
+        }
+        growth
+    }
+
+    /// The predictions of `v` from its edges to the sensors placed in `world` (those `keep`
+    /// accepts).
+    fn predictions(
+        &self,
+        world: &[Option<UncertainPose>],
+        v: usize,
+        keep: impl Fn(usize) -> bool,
+    ) -> Votes {
+        let mut votes = Votes::default();
+        for &k in &self.incident[v] {
+            let u = self.other(k, v);
+            let (Some(world_from_u), Some(measured)) = (world[u], self.measured[k]) else {
+                continue;
+            };
+            if !keep(u) {
+                continue;
+            }
+            let u_from_v = if self.edges[k].from == u {
+                measured
+            } else {
+                measured.inverse()
+            };
+            self.add_vote(&mut votes, v, k, world_from_u.compose(&u_from_v));
+        }
+        votes
+    }
+
+    /// Step 5: every placed sensor but the seed voted on again, with the predictions of all its
+    /// placed neighbours, until none moves; true when one did. A sensor placed early on the
+    /// predictions of a few neighbours (two wrong pairs that agree, its right ones still to
+    /// sensors not placed) moves to the pose its edges agree on most once they are all in. Each
+    /// move raises the total confidence of the edges that agree with the placement, so it ends.
+    fn revote(&self, world: &mut [Option<UncertainPose>], seed: usize) -> bool {
+        let mut moved_any = false;
+        for _ in 0..world.len() {
+            let mut moved = false;
+            for v in 0..world.len() {
+                let Some(world_from_v) = world[v].filter(|_| v != seed) else {
+                    continue;
+                };
+                let votes = self.predictions(world, v, |_| true);
+                if votes.predictions.is_empty() {
+                    continue;
+                }
+                let current = self.support_of(&votes, &world_from_v);
+                let decision = self.decide(&votes);
+                if decision.support < REVOTE_FACTOR * current {
+                    continue;
+                }
+                let votes = Votes {
+                    decision: Some(decision),
+                    ..votes
+                };
+                let mut scratch = Growth {
+                    accepted: 0.0,
+                    rejected: Vec::new(),
+                };
+                let moved_to = self.settle(&votes, v, &mut scratch);
+                // Judged at the pose it would take, as every edge is in the end.
+                if self.support_of(&votes, &moved_to)
+                    >= REVOTE_FACTOR * current.max(f64::MIN_POSITIVE)
+                {
+                    world[v] = Some(moved_to);
+                    moved = true;
+                }
+            }
+            moved_any |= moved;
+            if !moved {
+                break;
+            }
+        }
+        moved_any
+    }
+
+    /// The total confidence of the predictions in `votes` that agree with `pose`.
+    fn support_of(&self, votes: &Votes, pose: &UncertainPose) -> f64 {
+        votes
+            .predictions
+            .iter()
+            .filter(|(_, p)| agree(p, pose, self.chi2_threshold))
+            .map(|(k, _)| self.edges[*k].confidence)
+            .sum()
+    }
+
+    /// The growth's verdicts on its final placement: each edge judged at the later-placed of its
+    /// sensors (in `order`), accepted when its prediction agrees with where that sensor is.
+    fn judged(&self, world: &[Option<UncertainPose>], order: &[usize]) -> Growth {
+        let mut rank = vec![usize::MAX; world.len()];
+        for (i, &v) in order.iter().enumerate() {
+            rank[v] = i;
+        }
+        let mut growth = Growth {
+            accepted: 0.0,
+            rejected: Vec::new(),
+        };
+        for &v in order {
+            let Some(world_from_v) = world[v] else {
+                continue;
+            };
+            let votes = self.predictions(world, v, |u| rank[u] < rank[v]);
+            let agreeing: Vec<bool> = votes
+                .predictions
+                .iter()
+                .map(|(_, p)| agree(p, &world_from_v, self.chi2_threshold))
+                .collect();
+            let winners = agreeing.iter().filter(|&&a| a).count();
+            let support = self.support_of(&votes, &world_from_v);
+            growth.accepted += support;
+            for ((k, predicted), _) in votes.predictions.iter().zip(&agreeing).filter(|(_, &a)| !a)
+            {
+                growth.rejected.push(Rejection {
+                    edge: *k,
+                    sensor: v,
+                    off: predicted
+                        .target_from_source
+                        .distance_to(&world_from_v.target_from_source),
+                    winners,
+                    support,
+                });
+            }
         }
         growth
     }
@@ -325,6 +464,12 @@ impl Sites<'_> {
     }
 }
 
+/// A sensor moves in the re-vote only when the pose it moves to has at least this many times the
+/// support of the one it has [-]: a clear majority of its pairs against it, not a near tie that
+/// the next sensor's move would undo. (Each move then raises the total confidence of the edges
+/// that agree with the placement, so the re-vote ends.)
+const REVOTE_FACTOR: f64 = 2.0;
+
 /// Whether two predictions of one pose agree within the χ² threshold (step 2).
 fn agree(a: &UncertainPose, b: &UncertainPose, chi2_threshold: f64) -> bool {
     let (pa, pb) = (a.target_from_source, b.target_from_source);
@@ -332,4 +477,65 @@ fn agree(a: &UncertainPose, b: &UncertainPose, chi2_threshold: f64) -> bool {
     (a.covariance + b.covariance)
         .cholesky()
         .is_some_and(|c| e.dot(&c.solve(&e)) <= chi2_threshold)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix3;
+
+    #[test]
+    fn a_sensor_placed_early_on_two_wrong_pairs_moves_once_its_right_pairs_are_in() {
+        // Sensors 0–6 on a 5 m grid. Sensor 3's pairs with 1 and 2 are a twin turned 180°, and
+        // agree with each other; its pairs with 4, 5 and 6 are right, but each of those has a
+        // wrong pair with 1 too, so their own votes are tied and 3 is placed before them, on
+        // the twin. Voted again with every neighbour placed, 3 moves to where 4, 5 and 6 say.
+        let truth = [
+            Pose2::new(0.0, 0.0, 0.0),
+            Pose2::new(5.0, 0.0, 0.0),
+            Pose2::new(0.0, 5.0, 0.0),
+            Pose2::new(5.0, 5.0, 0.0),
+            Pose2::new(10.0, 5.0, 0.0),
+            Pose2::new(5.0, 10.0, 0.0),
+            Pose2::new(10.0, 10.0, 0.0),
+        ];
+        let twin_of_3 = Pose2::new(5.0, 5.5, std::f64::consts::PI);
+        let edge = |from: usize, to: usize, world_from_to: Pose2, confidence: f64| Edge {
+            from,
+            to,
+            from_to: truth[from].inverse() * world_from_to,
+            covariance: Matrix3::from_diagonal_element(1e-4),
+            confidence,
+        };
+        let edges = vec![
+            edge(0, 1, truth[1], 2.0),
+            edge(0, 2, truth[2], 2.0),
+            edge(1, 3, twin_of_3, 1.0),
+            edge(2, 3, twin_of_3, 1.0),
+            edge(0, 4, truth[4], 1.0),
+            edge(0, 5, truth[5], 1.0),
+            edge(0, 6, truth[6], 1.0),
+            edge(1, 4, Pose2::new(13.0, 2.0, 0.4), 1.0),
+            edge(1, 5, Pose2::new(2.0, 13.0, -0.4), 1.0),
+            edge(1, 6, Pose2::new(14.0, 6.0, 0.8), 1.0),
+            edge(3, 4, truth[4], 1.0),
+            edge(3, 5, truth[5], 1.0),
+            edge(3, 6, truth[6], 1.0),
+        ];
+        let measured: Vec<Option<UncertainPose>> = edges
+            .iter()
+            .map(|e| {
+                Some(UncertainPose {
+                    target_from_source: e.from_to,
+                    covariance: e.covariance,
+                })
+            })
+            .collect();
+        let rejected: Vec<usize> = consensus(truth.len(), &edges, &measured, 16.27)
+            .iter()
+            .map(|r| r.edge)
+            .collect();
+        // The twin pairs of 3 and the wrong pairs of 1 lose; every right pair stands.
+        assert_eq!(rejected, vec![2, 3, 7, 8, 9]);
+    }
 }

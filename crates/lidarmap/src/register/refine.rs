@@ -215,7 +215,7 @@ fn accumulate(
     let mut ne = Normal::default();
     // B → A: r = nᵀ(R q + t − p); ∂r/∂t = n, ∂r/∂θ = nᵀ·perp(R q).
     let stride_b = b.view.points.len().div_ceil(params.max_points).max(1);
-    for q in b.view.points.iter().step_by(stride_b) {
+    for (j, q) in b.view.points.iter().enumerate().step_by(stride_b) {
         let rq = rot.apply(&q.coords);
         let qa = Point::from(rq + t);
         let Some((i, d2)) = a.nearest(&qa) else {
@@ -224,6 +224,10 @@ fn accumulate(
         let Some(n) = a.normals[i].filter(|_| d2 <= (gate + a.spacing_m[i]).powi(2)) else {
             continue;
         };
+        let q_normal = b.normals[j].map(|m| rot.apply(&m));
+        if !same_face(&n, &a.view.points[i].coords, q_normal, &rq) {
+            continue;
+        }
         let r = n.dot(&(qa - a.view.points[i]));
         if r.abs() > gate {
             continue;
@@ -233,7 +237,7 @@ fn accumulate(
     // A → B: with n' = R m and partner q, r = n'ᵀ(p − t − R q);
     // ∂r/∂t = −n', ∂r/∂θ = perp(n')ᵀ(p − t) (n'ᵀR q = mᵀq does not depend on θ).
     let stride_a = a.view.points.len().div_ceil(params.max_points).max(1);
-    for p in a.view.points.iter().step_by(stride_a) {
+    for (i, p) in a.view.points.iter().enumerate().step_by(stride_a) {
         let pb = Point::from(rot.apply_inverse(&(p.coords - t)));
         let Some((k, d2)) = b.nearest(&pb) else {
             continue;
@@ -243,6 +247,9 @@ fn accumulate(
         };
         let n: Vector = rot.apply(&m);
         let rq = rot.apply(&b.view.points[k].coords);
+        if !same_face(&n, &rq, a.normals[i], &p.coords) {
+            continue;
+        }
         let r = n.dot(&(p.coords - t - rq));
         if r.abs() > gate {
             continue;
@@ -256,9 +263,90 @@ fn accumulate(
     ne
 }
 
+/// Least cosine between the faces of a correspondence's two surfaces, each turned toward its
+/// own sensor [-]: 37°. Noisy normals of one surface differ by a few degrees; a wall's end
+/// against the wall across a corner differs by 90°. (From the exact truth, over the simulated
+/// pairs of seeds 2–5 at over 20 % overlap, the refinement drifts more than 5 cm away in 35 of
+/// 444 without the face test, in 21 at a cosine of 0.5, 16 at 0.7, 15 at 0.8, 16 at 0.87.)
+const MIN_FACE_COS: f64 = 0.8;
+
+/// True when a point of one scan (the source) may lie on the face of a surface the other (the
+/// destination) measured: the face the destination's sensor saw. `n` is the destination
+/// surface's normal at the partner, `from_dst` the partner's offset from the destination sensor;
+/// `src_normal` is the source point's own normal, if it has one, and `from_src` its offset from
+/// the source sensor; all four in the same axes.
+///
+/// Turned toward their own sensors, the two normals of one face point the same way (within
+/// `MIN_FACE_COS`); a source point without a normal only needs its sensor on the destination
+/// sensor's side of the surface. The consistency test's agreement asks the same (a wall's two
+/// faces are two surfaces), and so must the refinement: otherwise the sensors on either side of a
+/// partition pull the faces a wall's thickness together, and a wall's end pulls at the wall
+/// across a corner.
+#[inline]
+fn same_face(n: &Vector, from_dst: &Vector, src_normal: Option<Vector>, from_src: &Vector) -> bool {
+    let toward_dst = if n.dot(from_dst) < 0.0 { *n } else { -*n };
+    match src_normal {
+        Some(m) => {
+            let toward_src = if m.dot(from_src) < 0.0 { m } else { -m };
+            toward_dst.dot(&toward_src) >= MIN_FACE_COS
+        }
+        None => toward_dst.dot(from_src) <= 0.0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::register::test_pairs::simulated_pair;
+    use crate::sim::World;
+
+    #[test]
+    fn a_face_is_the_side_its_sensor_saw() {
+        // A wall along x = 2, seen from the origin (its normal either way round).
+        let n = Vector::new(-1.0, 0.0);
+        let partner = Vector::new(2.0, 0.5);
+        for n in [n, -n] {
+            // Another sensor at (1, 3) sees the same face: its point (2, 0.3) lies 2.7 m away
+            // along (1, -2.7); normals of that face, either sign, within 37° of each other.
+            let from_src = Vector::new(1.0, -2.7);
+            let m = Vector::new(1.0, 0.3).normalize();
+            assert!(same_face(&n, &partner, Some(m), &from_src));
+            assert!(same_face(&n, &partner, Some(-m), &from_src));
+            assert!(same_face(&n, &partner, None, &from_src));
+            // A sensor at (3, 3), beyond the wall, sees its other face.
+            let from_src = Vector::new(-1.0, -2.7);
+            assert!(!same_face(&n, &partner, Some(m), &from_src));
+            assert!(!same_face(&n, &partner, None, &from_src));
+            // A surface across a corner (its normal along y) is another face.
+            let across = Vector::new(0.0, 1.0);
+            assert!(!same_face(
+                &n,
+                &partner,
+                Some(across),
+                &Vector::new(1.0, -2.7)
+            ));
+        }
+    }
+
+    #[test]
+    fn the_faces_of_a_partition_seen_from_either_side_do_not_pull_together() {
+        // A 10 × 6 m room split at x = 5 by a partition 0.3 m thick, open above y = 4: A in the
+        // west half facing east, B in the east half facing west. Each sees its own face of the
+        // partition, 4 m long and 0.3 m from the other's; what they share is the north wall and
+        // what each sees of the other half through the opening.
+        let mut world = World::new();
+        world.add_rectangle(Point::new(0.0, 0.0), Point::new(10.0, 6.0));
+        world.add_rectangle(Point::new(4.85, 0.0), Point::new(5.15, 4.0));
+        let (a, b, truth) = simulated_pair(
+            &world,
+            &Pose2::new(1.0, 3.0, 0.0),
+            &Pose2::new(9.0, 3.0, std::f64::consts::PI),
+            5,
+        );
+        let refined = refine(&a, &b, &truth, &RefineParams::default()).a_from_b;
+        let (dt, dr) = refined.distance_to(&truth);
+        assert!(dt < 0.02 && dr < 0.2f64.to_radians(), "{dt} m, {dr} rad");
+    }
 
     #[test]
     fn a_step_undoing_the_last_is_a_reversal() {

@@ -246,16 +246,20 @@ fn fused_scans_with_walking_people_recover_the_pose() {
 }
 
 #[test]
-fn the_slide_search_finds_the_truth_a_corridor_pulled_the_refinement_from() {
-    // Sensors 4 and 5 of the simulated 20-sensor site in the real yujin-office map (the map
-    // bench's, seed 1): without the search the refinement settles 0.21 m along their corridor.
+fn the_slide_search_and_the_evidence_scan_find_the_truth_a_corridor_pulled_the_refinement_from() {
+    // Sensors 4 and 23 of the simulated 50-sensor site in the real yujin-office map (the map
+    // bench's, seed 1): without the searches along the answer's weak axis the refinement settles
+    // 0.27 m along their corridor; the slide search alone ends 0.29 m along, the evidence scan
+    // alone 0.23 m; the scan from where the slide ends finds the truth. (Since the refinement's
+    // face test of the eleventh session no pair of the map bench's sites needs the slide search
+    // alone: sensors 4 and 5 of the 20-sensor site, 0.21 m along without it, did until then.)
     use lidarmap::eval::{map_sites, MapSiteParams};
     let Some(data) = crate::data_dir() else {
         return;
     };
     let p = MapSiteParams {
         worlds: vec!["yujin-office".into()],
-        sizes: vec![20],
+        sizes: vec![50],
         ..MapSiteParams::default()
     };
     let Some(site) = map_sites(Some(&data), &p).into_iter().next() else {
@@ -265,22 +269,25 @@ fn the_slide_search_finds_the_truth_a_corridor_pulled_the_refinement_from() {
     let sim = &site.sim;
     let params = RegisterParams::default();
     let scan = |i: usize| prepare(&sim.scans[i], &sim.site.sensors[i].mount(), &params);
-    let (a, b) = (scan(4), scan(5));
-    let truth = sim.world_from_sensor[4].inverse() * sim.world_from_sensor[5];
+    let (a, b) = (scan(4), scan(23));
+    let truth = sim.world_from_sensor[4].inverse() * sim.world_from_sensor[23];
     let error = |params: &RegisterParams| {
         let r = register(&a, &b, params).unwrap();
         assert_eq!(r.status, Status::Matched);
         r.a_from_b.unwrap().distance_to(&truth).0
     };
-    // The evidence scan finds it too, so it is off in both runs that test the search.
     let mut slide_only = params.clone();
     slide_only.decision.scan_reach_m = 0.0;
     let mut without = slide_only.clone();
     without.decision.slide_steps = 0;
-    let slid = error(&without);
+    let mut scan_only = params.clone();
+    scan_only.decision.slide_steps = 0;
+    let pulled = error(&without);
+    assert!(pulled > 0.15, "{pulled}");
+    let slid = error(&slide_only);
     assert!(slid > 0.15, "{slid}");
-    let found = error(&slide_only);
-    assert!(found < POSITION_TOL_M, "{found}");
+    let scanned = error(&scan_only);
+    assert!(scanned > 0.15, "{scanned}");
     let found = error(&params);
     assert!(found < POSITION_TOL_M, "{found}");
 }
@@ -347,7 +354,17 @@ fn a_real_corridor_pair_only_point_pairs_find_is_found() {
     assert_eq!(found.status, Status::Ambiguous, "{found:?}");
     let (dt, _) = found.a_from_b.unwrap().distance_to(&truth);
     assert!(dt < 0.1, "{dt:.3} m off");
-    assert_matched_near(&without_scan, &truth);
+    // Without the rival scan the point pairs' pose is the answer, 7 cm from the reference; the
+    // corridor pins it only to 8 cm along (its covariance), so it is `ambiguous` as
+    // undetermined. (Until the refinement's face test of the eleventh session the covariance
+    // said 5 cm, and the answer was `matched`.)
+    assert_eq!(
+        without_scan.doubt,
+        Some(Doubt::Undetermined),
+        "{without_scan:?}"
+    );
+    let (dt, dr) = without_scan.a_from_b.unwrap().distance_to(&truth);
+    assert!(dt < 0.1 && dr.to_degrees() < 1.0, "off by {dt:.3} m");
     let mut without = RegisterParams::default();
     no_scan(&mut without);
     without.decision.full_rotation_point_peaks = 0;
