@@ -29,25 +29,29 @@
 //!    the cluster are rejected.
 //! 4. When no unplaced sensor has a prediction, the component is done.
 //! 5. Every placed sensor but the seed is voted on again, with the predictions of all its
-//!    placed neighbours, and moved to its winning cluster when that has more support than the
-//!    pose it was given, until none moves; then every edge is judged against the final poses at
-//!    the later-placed of its sensors. A sensor placed on two wrong pairs that agree, before its
-//!    right pairs' sensors were placed (their own votes undecided), moves (a simulated
-//!    50-sensor yujin-office site: one sensor 3.0 m and 178° off, right pairs rejected by six
-//!    of its neighbours).
+//!    placed neighbours, and moved to its winning cluster when that has at least twice the
+//!    support of the pose it was given, until none moves; then every edge is judged against the
+//!    final poses at the later-placed of its sensors. A sensor placed on two wrong pairs that
+//!    agree, before its right pairs' sensors were placed (their own votes undecided), moves (a
+//!    simulated 50-sensor yujin-office site: one sensor 3.0 m and 178° off, its right pairs
+//!    rejected at six of its neighbours).
 //!
 //! Every sensor of a component is tried as the seed; the growth that accepts the most total
 //! confidence wins (ties: the lower seed), as a wrong seed edge would cost its growth the edges
 //! that contradict it.
 //!
-//! Every edge is judged once, when its second sensor is placed (again after a move of step 5). The accepted edges still go
-//! through the cycle rounds ([`check_cycles`](super::cycles::check_cycles)): agreement of two
-//! predictions at one sensor is weaker than a consistent cycle through the final forest, and a
-//! rejected edge gets its second chance there.
+//! Every edge is judged once, when its second sensor is placed (again after a move of step 5).
+//! The accepted edges still go through the cycle rounds
+//! ([`check_cycles`](super::cycles::check_cycles)): agreement of two predictions at one sensor
+//! is weaker than a consistent cycle through the final forest, and a rejected edge gets its
+//! second chance there.
 //!
 //! Complexity: per seed, every pair of predictions at a sensor is tested once, O(Σᵥ deg(v)²),
 //! and each placement re-decides only the sensors that gained a prediction, O(deg(v)²) each; n
-//! seeds in all, O(n · Σᵥ deg(v)²) ≈ 50 · 20,000 tests for a 50-sensor site.
+//! seeds in all, O(n · Σᵥ deg(v)²) ≈ 50 · 20,000 tests for a 50-sensor site. Each round of step
+//! 5 tests them all again, O(Σᵥ deg(v)²) per seed and round, at most n rounds (in `bench map`
+//! the part after the pairs takes 0.03–0.26 s on the 50-sensor sites, level and tilted; 0.04–0.24
+//! s before it).
 
 use super::cycles::UncertainPose;
 use super::pose_graph::Edge;
