@@ -6,7 +6,8 @@
 //!   Σ_{q∈B} ρ(n_pᵀ(R q + t − p)) + Σ_{p∈A} ρ(m_qᵀ(Rᵀ(p − t) − q)),
 //!
 //! where each point's partner is its nearest neighbour in the other scan (within a gate that
-//! shrinks over the iterations), n and m are the partners' surface normals (points without a
+//! shrinks over the iterations, and on the face of the partner's surface that the partner's
+//! sensor saw: [`same_face`]), n and m are the partners' surface normals (points without a
 //! surface are skipped) and ρ is the Cauchy loss with scale c, weight w(r) = 1/(1 + (r/c)²).
 //! Using both directions makes the answer symmetric: refining B onto A and A onto B give inverse
 //! poses. Gauss–Newton steps with a little Levenberg damping, so a degenerate direction (a bare
