@@ -7,7 +7,7 @@
 //!
 //! where each point's partner is its nearest neighbour in the other scan (within a gate that
 //! shrinks over the iterations, and on the face of the partner's surface that the partner's
-//! sensor saw: [`same_face`]), n and m are the partners' surface normals (points without a
+//! sensor saw: `same_face`), n and m are the partners' surface normals (points without a
 //! surface are skipped) and ρ is the Cauchy loss with scale c, weight w(r) = 1/(1 + (r/c)²).
 //! Using both directions makes the answer symmetric: refining B onto A and A onto B give inverse
 //! poses. Gauss–Newton steps with a little Levenberg damping, so a degenerate direction (a bare
