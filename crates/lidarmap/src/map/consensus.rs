@@ -202,15 +202,9 @@ impl Sites<'_> {
                     continue;
                 }
                 pending[v] -= self.edges[k].confidence;
-                let Some(measured) = self.measured[k] else {
-                    continue;
-                };
-                let u_from_v = if self.edges[k].from == u {
-                    measured
-                } else {
-                    measured.inverse()
-                };
-                self.add_vote(&mut votes[v], v, k, world_from_u.compose(&u_from_v));
+                if let Some(predicted) = self.predicted(k, u, &world_from_u) {
+                    self.add_vote(&mut votes[v], v, k, predicted);
+                }
             }
             next = self.choose(&mut votes, &placed, &pending).map(|v| {
                 let world_from_v = self.settle(&votes[v], v, &mut growth);
@@ -221,6 +215,18 @@ impl Sites<'_> {
             growth = self.judged(&world, &order);
         }
         growth
+    }
+
+    /// The pose edge `k` predicts for its other end, from its end `u` placed at `world_from_u`;
+    /// `None` for an edge not to use.
+    fn predicted(&self, k: usize, u: usize, world_from_u: &UncertainPose) -> Option<UncertainPose> {
+        let measured = self.measured[k]?;
+        let u_from_other = if self.edges[k].from == u {
+            measured
+        } else {
+            measured.inverse()
+        };
+        Some(world_from_u.compose(&u_from_other))
     }
 
     /// The predictions of `v` from its edges to the sensors placed in `world` (those `keep`
@@ -234,18 +240,12 @@ impl Sites<'_> {
         let mut votes = Votes::default();
         for &k in &self.incident[v] {
             let u = self.other(k, v);
-            let (Some(world_from_u), Some(measured)) = (world[u], self.measured[k]) else {
+            let Some(world_from_u) = world[u].filter(|_| keep(u)) else {
                 continue;
             };
-            if !keep(u) {
-                continue;
+            if let Some(predicted) = self.predicted(k, u, &world_from_u) {
+                self.add_vote(&mut votes, v, k, predicted);
             }
-            let u_from_v = if self.edges[k].from == u {
-                measured
-            } else {
-                measured.inverse()
-            };
-            self.add_vote(&mut votes, v, k, world_from_u.compose(&u_from_v));
         }
         votes
     }
@@ -272,15 +272,7 @@ impl Sites<'_> {
                 if decision.support < REVOTE_FACTOR * current {
                     continue;
                 }
-                let votes = Votes {
-                    decision: Some(decision),
-                    ..votes
-                };
-                let mut scratch = Growth {
-                    accepted: 0.0,
-                    rejected: Vec::new(),
-                };
-                let moved_to = self.settle(&votes, v, &mut scratch);
+                let moved_to = self.cluster_pose(&votes, &decision);
                 // Judged at the pose it would take, as every edge is in the end.
                 if self.support_of(&votes, &moved_to)
                     >= REVOTE_FACTOR * current.max(f64::MIN_POSITIVE)
@@ -329,7 +321,13 @@ impl Sites<'_> {
                 .map(|(_, p)| agree(p, &world_from_v, self.chi2_threshold))
                 .collect();
             let winners = agreeing.iter().filter(|&&a| a).count();
-            let support = self.support_of(&votes, &world_from_v);
+            let support: f64 = votes
+                .predictions
+                .iter()
+                .zip(&agreeing)
+                .filter(|(_, &a)| a)
+                .map(|((k, _), _)| self.edges[*k].confidence)
+                .sum();
             growth.accepted += support;
             for ((k, predicted), _) in votes.predictions.iter().zip(&agreeing).filter(|(_, &a)| !a)
             {
@@ -427,42 +425,59 @@ impl Sites<'_> {
     /// rejecting the rest; returns world_from_v.
     fn settle(&self, votes: &Votes, v: usize, growth: &mut Growth) -> UncertainPose {
         let decision = votes.decision.unwrap_or_else(|| self.decide(votes));
+        let in_cluster = |j: usize| votes.agree[decision.leader * votes.stride + j];
+        let world_from_v = self.cluster_pose(votes, &decision);
+        let mut winners = 0;
+        for (j, (k, _)) in votes.predictions.iter().enumerate() {
+            if in_cluster(j) {
+                winners += 1;
+                growth.accepted += self.edges[*k].confidence;
+            }
+        }
+        for (j, (k, predicted)) in votes.predictions.iter().enumerate() {
+            if in_cluster(j) {
+                continue;
+            }
+            let off = predicted
+                .target_from_source
+                .distance_to(&world_from_v.target_from_source);
+            growth.rejected.push(Rejection {
+                edge: *k,
+                sensor: v,
+                off,
+                winners,
+                support: decision.support,
+            });
+        }
+        world_from_v
+    }
+
+    /// The confidence-weighted mean of `decision`'s winning cluster, with the covariance of its
+    /// most trusted member.
+    fn cluster_pose(&self, votes: &Votes, decision: &Decision) -> UncertainPose {
         let leader = decision.leader;
-        let winners: Vec<usize> = (0..votes.predictions.len())
-            .filter(|&j| votes.agree[leader * votes.stride + j])
-            .collect();
         let reference = votes.predictions[leader].1.target_from_source;
         let (mut sum_w, mut x, mut y, mut dtheta) = (0.0, 0.0, 0.0, 0.0);
-        let mut trusted = winners[0];
-        for &j in &winners {
-            let (k, predicted) = &votes.predictions[j];
+        let mut trusted: Option<usize> = None;
+        for (j, (k, predicted)) in votes.predictions.iter().enumerate() {
+            if !votes.agree[leader * votes.stride + j] {
+                continue;
+            }
             let w = self.edges[*k].confidence.max(f64::MIN_POSITIVE);
             let p = predicted.target_from_source;
             sum_w += w;
             x += w * p.x;
             y += w * p.y;
             dtheta += w * angle_diff(p.theta, reference.theta);
-            if self.edges[*k].confidence > self.edges[votes.predictions[trusted].0].confidence {
-                trusted = j;
+            let confidence = |j: usize| self.edges[votes.predictions[j].0].confidence;
+            if trusted.is_none_or(|t| confidence(j) > confidence(t)) {
+                trusted = Some(j);
             }
-            growth.accepted += self.edges[*k].confidence;
         }
-        let world_from_v = Pose2::new(x / sum_w, y / sum_w, reference.theta + dtheta / sum_w);
-        for (j, (k, predicted)) in votes.predictions.iter().enumerate() {
-            if votes.agree[leader * votes.stride + j] {
-                continue;
-            }
-            let (dt, dr) = predicted.target_from_source.distance_to(&world_from_v);
-            growth.rejected.push(Rejection {
-                edge: *k,
-                sensor: v,
-                off: (dt, dr),
-                winners: winners.len(),
-                support: decision.support,
-            });
-        }
+        // The leader agrees with itself: the cluster is never empty.
+        let trusted = trusted.unwrap_or(leader);
         UncertainPose {
-            target_from_source: world_from_v,
+            target_from_source: Pose2::new(x / sum_w, y / sum_w, reference.theta + dtheta / sum_w),
             covariance: votes.predictions[trusted].1.covariance,
         }
     }
