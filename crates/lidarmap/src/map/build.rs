@@ -25,7 +25,8 @@
 //! 7. The free-space check of the map ([`verify`](super::verify)): every pair of placed sensors,
 //!    matched or not, at the relative pose the map gives it. Where some sensors' walls land in
 //!    space others saw as empty, the tree link with the most such conflicts per pair that
-//!    confirms it is cut, with the kept loops across the same split, and steps 4–7 run again
+//!    holds it (confirms the map across it, or matched across it) is cut, with the kept loops
+//!    across the same split, and steps 4–7 run again
 //!    without them (at most `map.verify.max_rounds` times; when the rounds run out with
 //!    conflicts left, the sensors beyond the last cuts are not placed). A wrong pair that no
 //!    loop can refute is caught here. A link that many pairs per conflict confirm is not cut;

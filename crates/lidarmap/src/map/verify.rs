@@ -26,11 +26,18 @@
 //!    and the confirmations it lies between (one sensor on each side). A wrong link hangs a group
 //!    where it does not belong: every conflict of that group lies across it, and hardly a pair
 //!    confirms it. A right link above a misplaced group lies between some of the same conflicts,
-//!    but also between the pairs of right sensors that confirm each other across it. Cut the tree
-//!    edge with the most conflicts per confirmation (conflicts / (confirmations + 1); ties: more
-//!    conflicts, then the least total confidence crossing) together with every kept loop edge
-//!    across the same split, set its conflicts and confirmations aside, and repeat until no
-//!    conflict is left. A link that at least `outvoting_confirmations` pairs per conflict confirm
+//!    but also between the pairs of right sensors that confirm each other across it, and the
+//!    kept edges (matched pairs that passed the vote and the loops) that cross it. Cut the tree
+//!    edge with the most conflicts per holder (conflicts / (confirmations + kept edges across,
+//!    the tree edge among them); ties: more conflicts, then the least total confidence crossing)
+//!    together with every kept loop edge across the same split, set its conflicts and
+//!    confirmations aside, and repeat until no conflict is left. (Counting confirmations alone,
+//!    conflicts / (confirmations + 1), the tilted utexas-gdc-2-50 site, seed 1, cut the
+//!    reference's right link s01 — s31, held by 29 confirmations and 14 kept edges (6 / 30),
+//!    rather than the wrong link s10 — s18, held by 35 confirmations but 3 kept edges (6 / 36; a
+//!    row of alike offices: the misplaced group agrees with much of the rest), and placed 22
+//!    sensors 7.8–29 m off. Counting both, that choice is 6 / 43 against 6 / 38, and the site
+//!    places 21 sensors, none more than 5 cm off.) A link that at least `outvoting_confirmations` pairs per conflict confirm
 //!    is never cut: so many scans agreeing with it outweigh a conflict a wall seen edge-on makes
 //!    a centimetre from the truth (on utexas-gdc-3-50, s11 and s12 contradict nothing at their
 //!    true relative pose but 0.7 m of s12's surface lies in s11's free space 1.5 cm from it;
@@ -325,9 +332,12 @@ pub(super) fn cuts(
                 support[k] += 1;
             }
         }
-        // Conflicts per confirmation (+1) across the split: a wrong link is held by itself and
-        // little else, a right one by the pairs that confirm it.
-        let blame = |k: usize| count[k] as f64 / (support[k] as f64 + 1.0);
+        // Conflicts per pair holding the split: those that confirm it, and the kept edges across
+        // it (the tree edge among them), each a registration that matched at that relative pose
+        // and passed the vote and the loops. A wrong link is held by itself and little else.
+        let blame = |k: usize, kept_across: usize| {
+            count[k] as f64 / (support[k] as f64 + kept_across as f64)
+        };
         // Each tree edge between open conflicts: the kept edges across its split and their
         // total confidence. The most conflicts win, then the least confidence, then the lower
         // child sensor.
@@ -346,9 +356,9 @@ pub(super) fn cuts(
                 let confidence: f64 = across.iter().map(|&j| edges[j].confidence).sum();
                 (k, across, confidence)
             })
-            .max_by(|(a, _, conf_a), (b, _, conf_b)| {
-                blame(*a)
-                    .total_cmp(&blame(*b))
+            .max_by(|(a, across_a, conf_a), (b, across_b, conf_b)| {
+                blame(*a, across_a.len())
+                    .total_cmp(&blame(*b, across_b.len()))
                     .then(count[*a].cmp(&count[*b]))
                     .then(conf_b.total_cmp(conf_a))
                     .then(child(*b).cmp(&child(*a)))
@@ -447,16 +457,25 @@ mod tests {
     #[test]
     fn separate_conflicts_get_separate_cuts_and_unplaced_sensors_none() {
         let (edges, tree, keep) = graph();
-        // 5 against 3 (across 4 — 5 or 3 — 4) and 2 against 0 (across 0 — 1 or 1 — 2).
+        // 5 against 3 (across 4 — 5 or 3 — 4) and 2 against 0 (across 0 — 1 or 1 — 2); 0 sees 3
+        // and 4 where the map puts them.
         let conflicts = [conflict(3, 5), conflict(0, 2), conflict(0, 6)];
+        let confirms = [(0, 3), (0, 4)];
         let mut edges = edges;
         edges.push(edge(6, 7, 0.5)); // 6 is not on the tree: its conflict is skipped
-        let cuts = cuts_from_0(8, &edges, &tree, &keep, &conflicts, &[]);
+        let cuts = cuts_from_0(8, &edges, &tree, &keep, &conflicts, &confirms);
         let cut: Vec<Vec<usize>> = cuts.iter().map(|c| c.edges.clone()).collect();
-        // Each the split with less confidence across: 3 — 4 with the loop 2 — 4 (0.5) rather
-        // than 4 — 5 (0.8); then, 2 — 4 gone, 1 — 2 (0.8) rather than 0 — 1 (0.9).
-        assert_eq!(cut, vec![vec![3, 5], vec![1]]);
+        // Each the split fewer pairs hold: 4 — 5 alone holds 5 (1 / 1), while 3 — 4's split is
+        // held by it, the loop 2 — 4 and 0's confirmation of 4 (1 / 3); then 1 — 2 and the loop
+        // 2 — 4 hold 2 (1 / 2), while 0 — 1's split is held by it and both confirmations (1 / 3).
+        assert_eq!(cut, vec![vec![4], vec![1, 5]]);
         assert!(cuts.iter().all(|c| c.conflicts == 1));
+        // Without the confirmations the reference's lone link is the weaker: 0 — 1 alone holds
+        // everything else to 0, against the two pairs holding 2. It is cut, and nothing but the
+        // reference stays placed (the map then says the reference has no reliable pair).
+        let bare = cuts_from_0(8, &edges, &tree, &keep, &conflicts, &[]);
+        let cut: Vec<Vec<usize>> = bare.iter().map(|c| c.edges.clone()).collect();
+        assert_eq!(cut, vec![vec![4], vec![0]]);
     }
 
     #[test]
@@ -515,6 +534,39 @@ mod tests {
             assert_eq!(c.len(), 1, "{c:?}");
             assert_eq!((c[0].edges.clone(), c[0].conflicts), (vec![1], 1));
         }
+    }
+
+    #[test]
+    fn a_split_that_matched_pairs_cross_is_not_cut_for_the_wrong_link_beside_it() {
+        // 0 — 1 — 2 — 3 and 0 — 4 — {5, 6} as the tree, 0 the root, 1 — 2 the wrong link: {2, 3}
+        // is misplaced and contradicts {5, 6}. Three pairs confirm the wrong link (the misplaced
+        // group agrees with 0 and 1 here and there: a row of alike offices), two the right link
+        // 0 — 4; but three kept loops (1 — 5, 1 — 6, 0 — 5) cross 0 — 4's split, none the wrong
+        // link's.
+        let edges = vec![
+            edge(0, 1, 0.9), // 0
+            edge(1, 2, 0.3), // 1: the wrong link
+            edge(2, 3, 0.8), // 2
+            edge(0, 4, 0.8), // 3
+            edge(4, 5, 0.8), // 4
+            edge(4, 6, 0.8), // 5
+            edge(1, 5, 0.5), // 6: loops
+            edge(1, 6, 0.5), // 7
+            edge(0, 5, 0.5), // 8
+        ];
+        let tree = vec![0, 1, 2, 3, 4, 5];
+        let keep: Vec<usize> = (0..edges.len()).collect();
+        let conflicts = [conflict(3, 5), conflict(3, 6), conflict(2, 5)];
+        let confirms = [(2, 0), (3, 0), (3, 1), (5, 0), (6, 0)];
+        // Per holder: 3 / (3 + 1) across the wrong link, 3 / (2 + 4) across 0 — 4, 3 / (2 + 3)
+        // across 0 — 1.
+        let held = cuts_from_0(7, &edges, &tree, &keep, &conflicts, &confirms);
+        assert_eq!(held[0].edges, vec![1], "{held:?}");
+        assert_eq!(held[0].conflicts, 3);
+        // Without the loops every split is held by its tree edge alone, and a right link goes
+        // first (3 / (2 + 1) across 0 — 1 and 0 — 4, against 3 / (3 + 1)).
+        let bare = cuts_from_0(7, &edges, &tree, &tree, &conflicts, &confirms);
+        assert_ne!(bare[0].edges, vec![1], "{bare:?}");
     }
 
     #[test]
