@@ -122,7 +122,7 @@ pub const COMMENTS: &[(&str, &str)] = &[
     ),
     (
         "decision.full_rotations",
-        "Every hypothesis at the strongest this many rotations (ranked by their strongest hypothesis) is tested as well, however few votes it has: at the right rotation the true translation's peak can rank in the middle of that rotation's peaks, behind crossings of unrelated parallel walls [-]. 0: by votes only. Not for a pair with a tilted sensor: seeing only the walls near it (its farther beams end on the floor), it fits elsewhere by chance too often.",
+        "Every hypothesis at the strongest this many rotations (ranked by their strongest hypothesis) is tested as well, however few votes it has: at the right rotation the true translation's peak can rank in the middle of that rotation's peaks, behind crossings of unrelated parallel walls [-]. 0: by votes only; 36, the default, every rotation the histogram gives (max_rotations peaks with rotation_neighbours either side). Not for a pair with a tilted sensor: seeing only the walls near it (its farther beams end on the floor), it fits elsewhere by chance too often.",
     ),
     (
         "decision.full_rotation_min_evidence",

@@ -235,7 +235,7 @@ pub(crate) fn check_consistency(
     params: &ConsistencyParams,
     strictness: Strictness,
 ) -> Consistency {
-    let all = f64::INFINITY;
+    let all = Within::violation(f64::INFINITY);
     let (forgiven_a, forgiven_b) = forgiven_points(strictness);
     Consistency {
         b_in_a: tally(a, b, a_from_b, params, strictness, forgiven_b, all).unwrap_or_default(),
@@ -252,28 +252,42 @@ pub(crate) fn check_consistency(
     }
 }
 
+/// What a pose must reach for [`check_consistency_within`] to finish testing it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Within {
+    /// The most violation ratio kept [-].
+    pub max_violation_ratio: f64,
+    /// The least share of each scan's tested surface that agrees [-]; 0: no floor.
+    pub min_agree_share: f64,
+}
+
+impl Within {
+    /// A violation limit alone.
+    pub fn violation(max_violation_ratio: f64) -> Self {
+        Self {
+            max_violation_ratio,
+            min_agree_share: 0.0,
+        }
+    }
+}
+
 /// [`check_consistency`] for a pose kept only when its violation ratio is at most
-/// `max_violation_ratio`: `None` as soon as it is certain to exceed it. The same answer as
-/// testing everything and then the ratio, at a fraction of the cost for the many hypotheses that
-/// fill the other sensor's free space.
+/// `within.max_violation_ratio` and in each direction at least `within.min_agree_share` of the
+/// tested surface agrees: `None` as soon as it is certain to miss either, or, once a spread
+/// quarter of a scan is tested, nearly certain (violations at twice the limit, or agreement under
+/// half the floor). But for those nearly certain exits, the answer of testing everything and
+/// then the limits, at a fraction of the cost for the many hypotheses that fill the other
+/// sensor's free space or put a scan where the other saw nothing.
 pub(crate) fn check_consistency_within(
     a: &PreparedScan,
     b: &PreparedScan,
     a_from_b: &Pose2,
     params: &ConsistencyParams,
     strictness: Strictness,
-    max_violation_ratio: f64,
+    within: Within,
 ) -> Option<Consistency> {
     let (forgiven_a, forgiven_b) = forgiven_points(strictness);
-    let b_in_a = tally(
-        a,
-        b,
-        a_from_b,
-        params,
-        strictness,
-        forgiven_b,
-        max_violation_ratio,
-    )?;
+    let b_in_a = tally(a, b, a_from_b, params, strictness, forgiven_b, within)?;
     let a_in_b = tally(
         b,
         a,
@@ -281,10 +295,10 @@ pub(crate) fn check_consistency_within(
         params,
         strictness,
         forgiven_a,
-        max_violation_ratio,
+        within,
     )?;
     let c = Consistency { b_in_a, a_in_b };
-    (c.violation_ratio() <= max_violation_ratio).then_some(c)
+    (c.violation_ratio() <= within.max_violation_ratio).then_some(c)
 }
 
 /// The per-point forgiveness masks of A's and B's points, empty where nothing is forgiven.
@@ -321,9 +335,10 @@ const SAMPLE_SHARE: f64 = 0.25;
 const EXIT_CHECK_POINTS: usize = 16;
 
 /// Points of `src` moved by `dst_from_src` and tested against `dst`'s measurements; `None` once
-/// the violation ratio is certain to exceed `max_violation_ratio` (whatever the untested points
-/// turn out to be, the share of violations stays above it). A point marked in `forgiven` (per
-/// point of `src`, or empty) never counts as in `dst`'s free space.
+/// the violation ratio is certain to exceed `within.max_violation_ratio` (whatever the untested
+/// points turn out to be, the share of violations stays above it) or the agreeing share to stay
+/// under `within.min_agree_share`, or a spread quarter makes either nearly certain. A point
+/// marked in `forgiven` (per point of `src`, or empty) never counts as in `dst`'s free space.
 fn tally(
     dst: &PreparedScan,
     src: &PreparedScan,
@@ -331,7 +346,7 @@ fn tally(
     params: &ConsistencyParams,
     strictness: Strictness,
     forgiven: &[bool],
-    max_violation_ratio: f64,
+    within: Within,
 ) -> Option<Tally> {
     let rot = dst_from_src.rotation();
     let t = dst_from_src.translation();
@@ -344,7 +359,9 @@ fn tally(
         tested_m,
         ..Tally::default()
     };
-    let early_exit = max_violation_ratio.is_finite();
+    let max_violation_ratio = within.max_violation_ratio;
+    let min_agree_m = within.min_agree_share * tested_m;
+    let early_exit = max_violation_ratio.is_finite() || min_agree_m > 0.0;
     let mut done_m = 0.0;
     // The tested points in an order that spreads over the scan from the start (a golden-ratio
     // walk over the subsample), so the early exit sees a fair sample of the scan early rather
@@ -370,20 +387,23 @@ fn tally(
         if early_exit && i % EXIT_CHECK_POINTS == EXIT_CHECK_POINTS - 1 {
             // Certain: even if all the rest agrees, the share of violations stays too high.
             let best_agree = tally.agree_m + (tested_m - done_m).max(0.0);
-            if tally.violate_m > max_violation_ratio * (best_agree + tally.violate_m) {
+            if tally.violate_m > max_violation_ratio * (best_agree + tally.violate_m)
+                || best_agree < min_agree_m
+            {
                 return None;
             }
             // Near certain: a spread sample of a quarter of the scan already violates at twice
             // the limit (a pose that fits has few violations anywhere; people and noise make a
             // few per cent, not fifty).
             if done_m >= SAMPLE_SHARE * tested_m
-                && tally.violate_m > 2.0 * max_violation_ratio * (tally.agree_m + tally.violate_m)
+                && (tally.violate_m > 2.0 * max_violation_ratio * (tally.agree_m + tally.violate_m)
+                    || tally.agree_m < 0.5 * within.min_agree_share * done_m)
             {
                 return None;
             }
         }
     }
-    Some(tally)
+    (tally.agree_m >= min_agree_m).then_some(tally)
 }
 
 /// What the other scan says of one point at a pose.
@@ -749,6 +769,41 @@ mod tests {
     }
 
     #[test]
+    fn an_agreement_floor_drops_a_pose_that_puts_a_scan_where_the_other_saw_nothing() {
+        let (a, b, truth) = office_pair();
+        let params = ConsistencyParams::default();
+        let coarse = Strictness::coarse(&params);
+        let limit = Within::violation(params.coarse_max_violation_ratio);
+        let floor = Within {
+            min_agree_share: 0.1,
+            ..limit
+        };
+        // B 200 m away: nothing agrees and nothing contradicts, so the violation limit alone
+        // keeps it.
+        let away = Pose2::new(200.0, 0.0, 0.0) * truth;
+        let kept = check_consistency_within(&a, &b, &away, &params, coarse, limit)
+            .expect("nothing contradicts it");
+        assert_eq!(kept.agreeing_m(), 0.0);
+        assert!(check_consistency_within(&a, &b, &away, &params, coarse, floor).is_none());
+        // The true pose clears the floor with the same tallies as without it.
+        let full = check_consistency(&a, &b, &truth, &params, coarse);
+        for t in [full.b_in_a, full.a_in_b] {
+            assert!(t.agree_m > 0.1 * t.tested_m, "{t:?}");
+        }
+        let floored = check_consistency_within(&a, &b, &truth, &params, coarse, floor)
+            .expect("the true pose agrees");
+        assert!((floored.agreeing_m() - full.agreeing_m()).abs() < 1e-9);
+        // A floor the truth cannot reach in one direction drops it.
+        let b_share = full.b_in_a.agree_m / full.b_in_a.tested_m;
+        let a_share = full.a_in_b.agree_m / full.a_in_b.tested_m;
+        let above = Within {
+            min_agree_share: b_share.min(a_share) + 0.01,
+            ..limit
+        };
+        assert!(check_consistency_within(&a, &b, &truth, &params, coarse, above).is_none());
+    }
+
+    #[test]
     fn early_exit_keeps_a_good_pose_exactly_and_rejects_a_bad_one() {
         let (a, b, truth) = office_pair();
         let params = ConsistencyParams::default();
@@ -756,8 +811,9 @@ mod tests {
         let limit = params.coarse_max_violation_ratio;
         let full = check_consistency(&a, &b, &truth, &params, coarse);
         assert!(full.violation_ratio() <= limit);
-        let within = check_consistency_within(&a, &b, &truth, &params, coarse, limit)
-            .expect("the true pose is consistent");
+        let within =
+            check_consistency_within(&a, &b, &truth, &params, coarse, Within::violation(limit))
+                .expect("the true pose is consistent");
         for (x, y) in [(within.b_in_a, full.b_in_a), (within.a_in_b, full.a_in_b)] {
             assert!((x.agree_m - y.agree_m).abs() < 1e-9);
             assert!((x.violate_m - y.violate_m).abs() < 1e-9);
@@ -767,6 +823,14 @@ mod tests {
         let wrong = truth * Pose2::new(0.0, 0.0, std::f64::consts::FRAC_PI_2);
         let full = check_consistency(&a, &b, &wrong, &params, coarse);
         assert!(full.violation_ratio() > limit, "{}", full.violation_ratio());
-        assert!(check_consistency_within(&a, &b, &wrong, &params, coarse, limit).is_none());
+        assert!(check_consistency_within(
+            &a,
+            &b,
+            &wrong,
+            &params,
+            coarse,
+            Within::violation(limit)
+        )
+        .is_none());
     }
 }

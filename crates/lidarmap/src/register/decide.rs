@@ -5,8 +5,14 @@
 //!    hypotheses at each of the strongest `point_rotations` (at most four distinct survivors
 //!    join), are tested for free-space consistency
 //!    (§3.5) with a tolerance fit for an unrefined pose and ranked by the surface that agrees
-//!    minus the surface that contradicts; the first few *distinct* survivors (more than
-//!    `distinct_m` or `distinct_deg` apart) go on. One of the strongest that fails is aligned
+//!    minus the surface that contradicts (one beyond the strongest by votes is dropped once
+//!    either scan is certain to have less than a quarter of `full_rotation_min_evidence` of its
+//!    surface agreeing, or a spread quarter of it shows less than an eighth: it is most unlikely
+//!    to count, and most hypotheses put a scan where the other saw nothing, which no free-space
+//!    exit cuts short); the first few *distinct* survivors (more than
+//!    `distinct_m` or `distinct_deg` apart) go on: at most `refined` of those found by votes,
+//!    and at most eight more beyond them, so that the thousands tested beyond the votes never
+//!    crowd out the strongest by votes. One of the strongest that fails is aligned
 //!    briefly and tested again (a vote peak can sit half a metre from its pose). The best
 //!    `clean_candidates` distinct ones the coarse test found clean (nothing in free space), beyond
 //!    those, are held in reserve. The paper's
@@ -59,7 +65,7 @@
 use crate::geometry::{angle_diff, Pose2};
 use crate::params::{check_closed, check_range};
 use crate::register::consistency::{
-    check_consistency, check_consistency_within, Consistency, PassersBy, Strictness,
+    check_consistency, check_consistency_within, Consistency, PassersBy, Strictness, Within,
 };
 use crate::register::hypotheses::{point_pair_hypotheses, Hypothesis};
 use crate::register::prepared::PreparedScan;
@@ -84,10 +90,15 @@ pub struct DecisionParams {
     /// hypothesis) is tested as well, however few votes it has: at the right rotation the true
     /// translation's peak can rank in the middle of that rotation's peaks, behind crossings of
     /// unrelated parallel walls (a simulated yujin-office pair at 23 % overlap: 26th of 48 at
-    /// the strongest rotation, 697th by votes) [-]. 0: by votes only. Not for a pair with a
-    /// tilted sensor: seeing only the walls near it (its farther beams end on the floor), it
-    /// fits elsewhere by chance too often (in the tilted 50-sensor maps about half the pairs it
-    /// added were wrong, and one site came out 9.6 m off).
+    /// the strongest rotation, 697th by votes) [-]. 0: by votes only. The default, 36, is every
+    /// rotation the histogram gives (`hypotheses.max_rotations` peaks, each with
+    /// `rotation_neighbours` either side): the truths of nine held-out pairs at 20–30 % overlap
+    /// that came out `no_match` ranked 144th–1,663rd of about 1,728 by votes, at rotations
+    /// outside the strongest 8 (in a building of right angles a rotation's three aliases vote
+    /// about as much). Not for a pair
+    /// with a tilted sensor: seeing only the walls near it (its farther beams end on the floor),
+    /// it fits elsewhere by chance too often (in the tilted 50-sensor maps about half the pairs
+    /// it added were wrong, and one site came out 9.6 m off).
     pub full_rotations: usize,
     /// A pose only that search found (no candidate from the `scored` strongest refined to it)
     /// counts, as the answer or as an alternative, only when its evidence (surface agreeing
@@ -197,7 +208,7 @@ impl Default for DecisionParams {
         Self {
             scored: 400,
             rescued: 16,
-            full_rotations: 8,
+            full_rotations: 36,
             full_rotation_min_evidence: 0.3,
             full_rotation_point_peaks: 12,
             clean_candidates: 8,
@@ -511,15 +522,18 @@ pub(crate) fn shortlist(
 ) -> Shortlist {
     let d = &params.decision;
     let coarse = Strictness::coarse(&params.consistency);
-    let test = |a_from_b: &Pose2| {
-        let check = check_consistency_within(
-            a,
-            b,
-            a_from_b,
-            &params.consistency,
-            coarse,
-            params.consistency.coarse_max_violation_ratio,
-        )?;
+    // A hypothesis beyond the strongest by votes counts only with `full_rotation_min_evidence`
+    // of both scans' surface once refined: one with less than a quarter of that agreeing in
+    // either direction at the coarse tolerance is dropped as soon as that is (nearly) certain,
+    // most of them after a quarter of a scan. (At half of it, a wrong CARMEN answer at zero
+    // overlap lost the rival that made it ambiguous.)
+    let by_votes = Within::violation(params.consistency.coarse_max_violation_ratio);
+    let floored = Within {
+        min_agree_share: 0.25 * d.full_rotation_min_evidence,
+        ..by_votes
+    };
+    let test = |a_from_b: &Pose2, within: Within| {
+        let check = check_consistency_within(a, b, a_from_b, &params.consistency, coarse, within)?;
         Some(Candidate {
             a_from_b: *a_from_b,
             coarse_rank: evidence_m(&check, COARSE_CONTRADICTION_WEIGHT),
@@ -560,10 +574,11 @@ pub(crate) fn shortlist(
         .enumerate()
         .filter(|(i, h)| *i < d.scored || full.contains(&h.a_from_b.theta))
         .filter_map(|(i, h)| {
-            test(&h.a_from_b)
+            let within = if i < d.scored { by_votes } else { floored };
+            test(&h.a_from_b, within)
                 .or_else(|| {
                     (i < d.rescued && h.votes >= RESCUE_VOTE_SHARE * top_votes)
-                        .then(|| test(&refine(a, b, &h.a_from_b, &align).a_from_b))?
+                        .then(|| test(&refine(a, b, &h.a_from_b, &align).a_from_b, by_votes))?
                 })
                 .map(|c| Candidate {
                     beyond_votes: i >= d.scored,
@@ -579,7 +594,7 @@ pub(crate) fn shortlist(
             ..*c
         })
         .collect();
-    let mut kept = keep_distinct(scored, d);
+    let mut kept = found_then_beyond(scored, d);
     // The clean ones the strongest crowded out, best first, however weak beside the strongest.
     let clean: Vec<Candidate> = distinct_best(clean, d, usize::MAX, 0.0)
         .into_iter()
@@ -617,7 +632,7 @@ pub(crate) fn shortlist(
                     && (h.translation() - p.a_from_b.translation()).norm() < cell
             })
         })
-        .filter_map(|p| test(&p.a_from_b))
+        .filter_map(|p| test(&p.a_from_b, floored))
         .map(|c| Candidate {
             beyond_votes: true,
             ..c
@@ -635,6 +650,10 @@ pub(crate) fn shortlist(
     }
 }
 
+/// Distinct candidates that hypotheses beyond the strongest by votes (the full rotations) add to
+/// the shortlist, at most [-].
+const BEYOND_CANDIDATES: usize = 8;
+
 /// Distinct candidates the point-pair family adds to the shortlist, at most [-].
 const POINT_CANDIDATES: usize = 4;
 
@@ -646,6 +665,43 @@ const RESCUE_VOTE_SHARE: f64 = 0.6;
 const RESCUE_INITIAL_GATE_M: f64 = 1.0;
 const RESCUE_FINAL_GATE_M: f64 = 0.2;
 const RESCUE_POINTS: usize = 150;
+
+/// The candidates refined: those [`keep_distinct`] keeps of the strongest by votes, then at most
+/// `BEYOND_CANDIDATES` of the rest, distinct from them and each with at least
+/// `min_coarse_share` of the strongest one's coarse rank; one of the rest near a kept one found
+/// by votes lends it its pose when it ranks higher (the votes vouch for that pose, and the
+/// better start refines onto the truth where the rougher one may not). Hypotheses beyond the votes are tested
+/// by the thousand: mixed in, they would take the refined slots with poses that mostly do not
+/// count once refined (they need `full_rotation_min_evidence`), and push out the rival that makes
+/// a wrong answer ambiguous (a held-out yujin-room pair at 7 % overlap: matched 9 m off).
+fn found_then_beyond(scored: Vec<Candidate>, d: &DecisionParams) -> Vec<Candidate> {
+    let best_rank = scored.iter().map(|c| c.coarse_rank).fold(0.0, f64::max);
+    let (found, beyond): (Vec<Candidate>, Vec<Candidate>) =
+        scored.into_iter().partition(|c| !c.beyond_votes);
+    let mut kept = keep_distinct(found, d);
+    let mut extra = Vec::new();
+    for c in distinct_best(beyond, d, usize::MAX, 0.0) {
+        if c.coarse_rank < d.min_coarse_share * best_rank {
+            break;
+        }
+        if let Some(k) = kept
+            .iter_mut()
+            .find(|k| !d.distinct(&k.a_from_b, &c.a_from_b))
+        {
+            // Near one found by votes, which vouches for it: the better of the two poses.
+            if c.coarse_rank > k.coarse_rank {
+                *k = Candidate {
+                    beyond_votes: false,
+                    ..c
+                };
+            }
+        } else if extra.len() < BEYOND_CANDIDATES {
+            extra.push(c);
+        }
+    }
+    kept.extend(extra);
+    kept
+}
 
 /// The strongest distinct candidates by coarse rank, at most `refined`, each with at least
 /// `min_coarse_share` of the strongest one's rank.
@@ -1461,6 +1517,63 @@ mod tests {
     }
 
     #[test]
+    fn candidates_beyond_the_votes_never_crowd_out_those_found_by_votes() {
+        let d = DecisionParams::default();
+        let c = |x: f64, coarse_rank: f64, beyond_votes: bool| Candidate {
+            a_from_b: Pose2::new(x, 0.0, 0.0),
+            coarse_rank,
+            clean: false,
+            beyond_votes,
+            reserve: false,
+        };
+        // 16 found by votes, ranks 10…25; 30 beyond them, all stronger (ranks 30…59), and one
+        // stronger still at the pose of a found one.
+        let mut scored: Vec<Candidate> = (0..16)
+            .map(|k| c(k as f64, 10.0 + k as f64, false))
+            .collect();
+        scored.extend((0..30).map(|k| c(100.0 + k as f64, 30.0 + k as f64, true)));
+        scored.push(c(15.1, 60.0, true));
+        let kept = found_then_beyond(scored, &d);
+        let found = kept.iter().filter(|k| !k.beyond_votes).count();
+        assert_eq!(found, d.refined.min(16), "{kept:?}");
+        let beyond: Vec<f64> = kept
+            .iter()
+            .filter(|k| k.beyond_votes)
+            .map(|k| k.a_from_b.x)
+            .collect();
+        // The strongest beyond the votes, but not the one at a found pose: that one lends the
+        // found one its better pose.
+        assert_eq!(beyond.len(), BEYOND_CANDIDATES);
+        assert_eq!(beyond[0], 129.0);
+        assert!(!beyond.contains(&15.1));
+        let lent = kept
+            .iter()
+            .find(|k| k.a_from_b.x == 15.1)
+            .expect("the better pose");
+        assert!(!lent.beyond_votes && lent.coarse_rank == 60.0);
+        assert!(!kept.iter().any(|k| k.a_from_b.x == 15.0));
+        // Those beyond the votes with less than `min_coarse_share` of the strongest one's rank,
+        // wherever it was found, are not refined.
+        let few = vec![
+            c(0.0, 10.0, false),
+            c(100.0, 60.0, true),
+            c(200.0, 0.29 * 60.0, true),
+            c(300.0, 0.31 * 60.0, true),
+        ];
+        let xs: Vec<f64> = found_then_beyond(few, &d)
+            .iter()
+            .map(|k| k.a_from_b.x)
+            .collect();
+        assert_eq!(xs, [0.0, 100.0, 300.0]);
+        // Mixed in as before, the beyond ones would take every slot.
+        let mut mixed: Vec<Candidate> = (0..16)
+            .map(|k| c(k as f64, 10.0 + k as f64, false))
+            .collect();
+        mixed.extend((0..30).map(|k| c(100.0 + k as f64, 30.0 + k as f64, true)));
+        assert!(keep_distinct(mixed, &d).iter().all(|k| k.beyond_votes));
+    }
+
+    #[test]
     fn the_shortlist_keeps_the_strongest_distinct_candidates_down_to_a_share_of_the_best() {
         let d = DecisionParams::default();
         let c = |x: f64, coarse_rank: f64| Candidate {
@@ -1496,6 +1609,37 @@ mod tests {
             .map(|c| c.beyond_votes)
             .collect();
         assert_eq!(beyond, [true, false, false]);
+    }
+
+    #[test]
+    fn by_default_every_rotation_the_histogram_gives_is_tested_in_full() {
+        use crate::register::generate_hypotheses;
+        let d = DecisionParams::default();
+        let h = crate::register::HypothesisParams::default();
+        assert_eq!(
+            d.full_rotations,
+            h.max_rotations * (2 * h.rotation_neighbours + 1)
+        );
+        // On a simulated pair: every hypothesis's rotation is among the `full_rotations`
+        // strongest.
+        let world = WorldKind::Office.scenario().world;
+        let (a, b, _) = simulated_pair(
+            &world,
+            &Pose2::new(1.0, 1.0, 0.3),
+            &Pose2::new(4.0, 3.0, 2.0),
+            5,
+        );
+        let params = RegisterParams::default();
+        let hypotheses = generate_hypotheses(&a, &b, &params.hypotheses);
+        let mut thetas: Vec<f64> = hypotheses.iter().map(|h| h.a_from_b.theta).collect();
+        thetas.sort_by(f64::total_cmp);
+        thetas.dedup();
+        assert!(thetas.len() > 8, "{} rotations", thetas.len());
+        assert!(
+            thetas.len() <= d.full_rotations,
+            "{} rotations",
+            thetas.len()
+        );
     }
 
     #[test]

@@ -373,11 +373,10 @@ fn a_real_corridor_pair_only_point_pairs_find_is_found() {
 }
 
 /// Scans 155 and 467 of the Intel lab log (`bench carmen` #6, 36 % overlap: shared clutter more
-/// than walls): the point pairs find it at the 12 strongest rotations, not at the 8 tested in
-/// full.
+/// than walls): the point pairs find it at the 12 strongest rotations, not at the 8 strongest.
 #[test]
-fn a_real_cluttered_pair_needs_the_point_pairs_beyond_the_full_rotations() {
-    let fewer = |p: &mut RegisterParams| p.decision.point_rotations = p.decision.full_rotations;
+fn a_real_cluttered_pair_needs_the_point_pairs_at_twelve_rotations() {
+    let fewer = |p: &mut RegisterParams| p.decision.point_rotations = 8;
     let Some((found, missed, truth)) =
         carmen_pair_and_variant("carmen-intel/intel-corrected.log.gz", 155, 467, fewer)
     else {
