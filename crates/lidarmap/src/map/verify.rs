@@ -37,9 +37,9 @@
 //!    rather than the wrong link s10 — s18, held by 35 confirmations but 3 kept edges (6 / 36; a
 //!    row of alike offices: the misplaced group agrees with much of the rest), and placed 22
 //!    sensors 7.8–29 m off. Counting both, that choice is 6 / 43 against 6 / 38, and the site
-//!    places 21 sensors, none more than 5 cm off.) A link that at least `outvoting_confirmations` pairs per conflict confirm
-//!    is never cut: so many scans agreeing with it outweigh a conflict a wall seen edge-on makes
-//!    a centimetre from the truth (on utexas-gdc-3-50, s11 and s12 contradict nothing at their
+//!    places 21 sensors, none more than 5 cm off.) A link that at least
+//!    `outvoting_confirmations` pairs per conflict confirm is never cut: so many scans agreeing
+//!    with it outweigh a conflict a wall seen edge-on makes a centimetre from the truth (on utexas-gdc-3-50, s11 and s12 contradict nothing at their
 //!    true relative pose but 0.7 m of s12's surface lies in s11's free space 1.5 cm from it;
 //!    cutting for that conflict left 19 right sensors unplaced). Such a conflict stays, with a
 //!    warning. (Counting conflicts alone let a misplaced group that contradicts itself

@@ -9,15 +9,14 @@
 //!    either scan is certain to have less than a quarter of `full_rotation_min_evidence` of its
 //!    surface agreeing, or a spread quarter of it shows less than an eighth: it is most unlikely
 //!    to count, and most hypotheses put a scan where the other saw nothing, which no free-space
-//!    exit cuts short); the first few *distinct* survivors (more than
-//!    `distinct_m` or `distinct_deg` apart) go on: at most `refined` of those found by votes,
-//!    and at most eight more beyond them, so that the thousands tested beyond the votes never
-//!    crowd out the strongest by votes. One of the strongest that fails is aligned
-//!    briefly and tested again (a vote peak can sit half a metre from its pose). The best
-//!    `clean_candidates` distinct ones the coarse test found clean (nothing in free space), beyond
-//!    those, are held in reserve. The paper's
-//!    MATCH (eq. 14) is computed for the poses that are refined and reported with the result,
-//!    but does not rank: it rewards aligned segments wherever they are, and ranks wall-rich
+//!    exit cuts short); the first few *distinct* survivors (more than `distinct_m` or
+//!    `distinct_deg` apart) go on: at most `refined` of those found by votes, and at most eight
+//!    more beyond them, so that the thousands tested beyond the votes never crowd out the
+//!    strongest by votes. One of the strongest that fails is aligned briefly and tested again
+//!    (a vote peak can sit half a metre from its pose). The best `clean_candidates` distinct
+//!    ones the coarse test found clean (nothing in free space), beyond those, are held in
+//!    reserve. The paper's MATCH (eq. 14) is computed for the poses that are refined and
+//!    reported with the result, but does not rank: it rewards aligned segments wherever they are, and ranks wall-rich
 //!    wrong poses too high at low overlap.
 //! 2. **Refine** each survivor ([`refine`](super::refine)) and test it again, now at sensor-noise
 //!    tolerance: its support (the share of both scans' points that the other scan confirms), its
@@ -95,10 +94,10 @@ pub struct DecisionParams {
     /// `rotation_neighbours` either side): the truths of nine held-out pairs at 20–30 % overlap
     /// that came out `no_match` ranked 144th–1,663rd of about 1,728 by votes, at rotations
     /// outside the strongest 8 (in a building of right angles a rotation's three aliases vote
-    /// about as much). Not for a pair
-    /// with a tilted sensor: seeing only the walls near it (its farther beams end on the floor),
-    /// it fits elsewhere by chance too often (in the tilted 50-sensor maps about half the pairs
-    /// it added were wrong, and one site came out 9.6 m off).
+    /// about as much). Not for a pair with a tilted sensor: seeing only the walls near it (its
+    /// farther beams end on the floor), it fits elsewhere by chance too often (in the tilted
+    /// 50-sensor maps about half the pairs it added were wrong, and one site came out 9.6 m off;
+    /// with every rotation, seed 3's tilted yujin-office-50 placed 34 sensors instead of 50).
     pub full_rotations: usize,
     /// A pose only that search found (no candidate from the `scored` strongest refined to it)
     /// counts, as the answer or as an alternative, only when its evidence (surface agreeing
@@ -668,12 +667,12 @@ const RESCUE_POINTS: usize = 150;
 
 /// The candidates refined: those [`keep_distinct`] keeps of the strongest by votes, then at most
 /// `BEYOND_CANDIDATES` of the rest, distinct from them and each with at least
-/// `min_coarse_share` of the strongest one's coarse rank; one of the rest near a kept one found
-/// by votes lends it its pose when it ranks higher (the votes vouch for that pose, and the
-/// better start refines onto the truth where the rougher one may not). Hypotheses beyond the votes are tested
-/// by the thousand: mixed in, they would take the refined slots with poses that mostly do not
-/// count once refined (they need `full_rotation_min_evidence`), and push out the rival that makes
-/// a wrong answer ambiguous (a held-out yujin-room pair at 7 % overlap: matched 9 m off).
+/// `min_coarse_share` of the strongest one's coarse rank. One of the rest near a kept one found
+/// by votes lends it its pose when it ranks higher: the votes vouch for that pose, and the
+/// higher-ranked start is the better one to refine. Hypotheses beyond the votes are tested by
+/// the thousand: mixed in, they would take the refined slots with poses that mostly do not count
+/// once refined (they need `full_rotation_min_evidence`), and push out the rival that makes a
+/// wrong answer ambiguous (a held-out yujin-room pair at 7 % overlap: matched 9 m off).
 fn found_then_beyond(scored: Vec<Candidate>, d: &DecisionParams) -> Vec<Candidate> {
     let best_rank = scored.iter().map(|c| c.coarse_rank).fold(0.0, f64::max);
     let (found, beyond): (Vec<Candidate>, Vec<Candidate>) =
