@@ -29,8 +29,8 @@
 //!    the cluster are rejected.
 //! 4. When no unplaced sensor has a prediction, the component is done.
 //! 5. Every placed sensor but the seed is voted on again, with the predictions of all its
-//!    placed neighbours, and moved to its winning cluster when that has at least twice the
-//!    support of the pose it was given, until none moves; then every edge is judged against the
+//!    placed neighbours, and moved to its winning cluster when that has more support (by 5 %)
+//!    than the pose it was given, until none moves; then every edge is judged against the
 //!    final poses at the later-placed of its sensors. A sensor placed on two wrong pairs that
 //!    agree, before its right pairs' sensors were placed (their own votes undecided), moves (a
 //!    simulated 50-sensor yujin-office site: one sensor 3.0 m and 178° off, its right pairs
@@ -484,10 +484,14 @@ impl Sites<'_> {
 }
 
 /// A sensor moves in the re-vote only when the pose it moves to has at least this many times the
-/// support of the one it has [-]: a clear majority of its pairs against it, not a near tie that
-/// the next sensor's move would undo. (Each move then raises the total confidence of the edges
-/// that agree with the placement, so the re-vote ends.)
-const REVOTE_FACTOR: f64 = 2.0;
+/// support of the one it has [-]. Any factor above 1 makes each move raise the total confidence
+/// of the edges that agree with the placement, so the re-vote ends; 5 % keeps rounding from
+/// moving a sensor between two poses its pairs support alike. (The eleventh session's factor
+/// of 2 kept a tilted sensor of `bench map --seed 3`'s floor-50 18.2 m off, turned 180°, on 7
+/// wrong pairs of support 3.13 against 9 right ones of 3.40. The eleventh session's first
+/// version, moving on any gain, oscillated; the pose a sensor would take is judged before it
+/// moves, and the rounds are at most one per sensor.)
+const REVOTE_FACTOR: f64 = 1.05;
 
 /// Whether two predictions of one pose agree within the χ² threshold (step 2).
 fn agree(a: &UncertainPose, b: &UncertainPose, chi2_threshold: f64) -> bool {
@@ -505,7 +509,25 @@ mod tests {
 
     #[test]
     fn a_sensor_placed_early_on_two_wrong_pairs_moves_once_its_right_pairs_are_in() {
-        // Sensors 0–6 on a 5 m grid. Sensor 3's pairs with 1 and 2 are a twin turned 180°, and
+        // The twin pairs of 3 and the wrong pairs of 1 lose; every right pair stands.
+        assert_eq!(placed_on_a_twin(1.0), vec![2, 3, 7, 8, 9]);
+    }
+
+    #[test]
+    fn a_sensor_moves_to_the_pose_its_pairs_support_more_even_by_a_little() {
+        // Twin pairs of 1.4 each, 2.8 in all, against 3.0 for the right ones (7 % more): 3
+        // still moves. (Moving only for twice the support, tilted floor-50 of `bench map --seed
+        // 3` kept a sensor 18.2 m off, turned 180°, on 7 wrong pairs of 3.13 against 9 right of
+        // 3.40.)
+        assert_eq!(placed_on_a_twin(1.4), vec![2, 3, 7, 8, 9]);
+        // More support for the twin: 3 stays on it, and its right pairs lose.
+        assert_eq!(placed_on_a_twin(1.6), vec![7, 8, 9, 10, 11, 12]);
+    }
+
+    /// Sensor 3 placed on a twin by two pairs of `twin_confidence` each, against three right
+    /// pairs of confidence 1.
+    fn placed_on_a_twin(twin_confidence: f64) -> Vec<usize> {
+        // The rejected edges. Sensors 0–6 on a 5 m grid. Sensor 3's pairs with 1 and 2 are a twin turned 180°, and
         // agree with each other; its pairs with 4, 5 and 6 are right, but each of those has a
         // wrong pair with 1 too, so their own votes are tied and 3 is placed before them, on
         // the twin. Voted again with every neighbour placed, 3 moves to where 4, 5 and 6 say.
@@ -529,8 +551,8 @@ mod tests {
         let edges = vec![
             edge(0, 1, truth[1], 2.0),
             edge(0, 2, truth[2], 2.0),
-            edge(1, 3, twin_of_3, 1.0),
-            edge(2, 3, twin_of_3, 1.0),
+            edge(1, 3, twin_of_3, twin_confidence),
+            edge(2, 3, twin_of_3, twin_confidence),
             edge(0, 4, truth[4], 1.0),
             edge(0, 5, truth[5], 1.0),
             edge(0, 6, truth[6], 1.0),
@@ -550,11 +572,9 @@ mod tests {
                 })
             })
             .collect();
-        let rejected: Vec<usize> = consensus(truth.len(), &edges, &measured, 16.27)
+        consensus(truth.len(), &edges, &measured, 16.27)
             .iter()
             .map(|r| r.edge)
-            .collect();
-        // The twin pairs of 3 and the wrong pairs of 1 lose; every right pair stands.
-        assert_eq!(rejected, vec![2, 3, 7, 8, 9]);
+            .collect()
     }
 }
