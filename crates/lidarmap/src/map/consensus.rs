@@ -527,10 +527,11 @@ mod tests {
     /// Sensor 3 placed on a twin by two pairs of `twin_confidence` each, against three right
     /// pairs of confidence 1.
     fn placed_on_a_twin(twin_confidence: f64) -> Vec<usize> {
-        // The rejected edges. Sensors 0–6 on a 5 m grid. Sensor 3's pairs with 1 and 2 are a twin turned 180°, and
-        // agree with each other; its pairs with 4, 5 and 6 are right, but each of those has a
-        // wrong pair with 1 too, so their own votes are tied and 3 is placed before them, on
-        // the twin. Voted again with every neighbour placed, 3 moves to where 4, 5 and 6 say.
+        // The rejected edges. Sensors 0–6 on a 5 m grid. Sensor 3's pairs with 1 and 2 are a
+        // twin turned 180°, and agree with each other; its pairs with 4, 5 and 6 are right, but
+        // each of those has a wrong pair with 1 too, so their own votes are tied and 3 is placed
+        // before them, on the twin. Voted again with every neighbour placed, 3 moves to where 4,
+        // 5 and 6 say when they support that more than the twin pairs support the twin.
         let truth = [
             Pose2::new(0.0, 0.0, 0.0),
             Pose2::new(5.0, 0.0, 0.0),

@@ -39,13 +39,14 @@
 //!    sensors 7.8–29 m off. Counting both, that choice is 6 / 43 against 6 / 38, and the site
 //!    places 21 sensors, none more than 5 cm off.) A link that at least
 //!    `outvoting_confirmations` pairs per conflict confirm is never cut: so many scans agreeing
-//!    with it outweigh a conflict a wall seen edge-on makes a centimetre from the truth (on utexas-gdc-3-50, s11 and s12 contradict nothing at their
-//!    true relative pose but 0.7 m of s12's surface lies in s11's free space 1.5 cm from it;
-//!    cutting for that conflict left 19 right sensors unplaced). Such a conflict stays, with a
-//!    warning. (Counting conflicts alone let a misplaced group that contradicts itself
-//!    outvote its own wrong link: on utexas-gdc-2-50 it cut a split held by 13 confirming pairs
-//!    and placed 43 sensors 15–50 m off. A minimum cut per conflict does worse still: it cuts a
-//!    weakly joined group of right sensors off from the misplaced one that contradicts them.)
+//!    with it outweigh a conflict a wall seen edge-on makes a centimetre from the truth (on
+//!    utexas-gdc-3-50, s11 and s12 contradict nothing at their true relative pose but 0.7 m of
+//!    s12's surface lies in s11's free space 1.5 cm from it; cutting for that conflict left 19
+//!    right sensors unplaced). Such a conflict stays, with a warning. (Counting conflicts alone
+//!    let a misplaced group that contradicts itself outvote its own wrong link: on
+//!    utexas-gdc-2-50 it cut a split held by 13 confirming pairs and placed 43 sensors 15–50 m
+//!    off. A minimum cut per conflict does worse still: it cuts a weakly joined group of right
+//!    sensors off from the misplaced one that contradicts them.)
 //!
 //! The caller re-runs the loop check without the cut edges and checks again; results are cached
 //! per pair and recomputed only where the relative pose moved.
@@ -339,8 +340,8 @@ pub(super) fn cuts(
             count[k] as f64 / (support[k] as f64 + kept_across as f64)
         };
         // Each tree edge between open conflicts: the kept edges across its split and their
-        // total confidence. The most conflicts win, then the least confidence, then the lower
-        // child sensor.
+        // total confidence. The most blame wins, then the most conflicts, then the least
+        // confidence, then the lower child sensor.
         let best = tree
             .iter()
             .copied()

@@ -16,8 +16,8 @@
 //!    (a vote peak can sit half a metre from its pose). The best `clean_candidates` distinct
 //!    ones the coarse test found clean (nothing in free space), beyond those, are held in
 //!    reserve. The paper's MATCH (eq. 14) is computed for the poses that are refined and
-//!    reported with the result, but does not rank: it rewards aligned segments wherever they are, and ranks wall-rich
-//!    wrong poses too high at low overlap.
+//!    reported with the result, but does not rank: it rewards aligned segments wherever they
+//!    are, and ranks wall-rich wrong poses too high at low overlap.
 //! 2. **Refine** each survivor ([`refine`](super::refine)) and test it again, now at sensor-noise
 //!    tolerance: its support (the share of both scans' points that the other scan confirms), its
 //!    overlap and its violation ratio.
