@@ -12,7 +12,8 @@
 //!    exit cuts short); the first few *distinct* survivors (more than `distinct_m` or
 //!    `distinct_deg` apart) go on: at most `refined` of those found by votes, and at most eight
 //!    more beyond them, so that the thousands tested beyond the votes never crowd out the
-//!    strongest by votes. One of the strongest that fails is aligned briefly and tested again
+//!    strongest by votes (one of those near a survivor found by votes that the slots crowded out
+//!    counts as found by votes). One of the strongest that fails is aligned briefly and tested again
 //!    (a vote peak can sit half a metre from its pose). The best `clean_candidates` distinct
 //!    ones the coarse test found clean (nothing in free space), beyond those, are held in
 //!    reserve. The paper's MATCH (eq. 14) is computed for the poses that are refined and
@@ -25,7 +26,9 @@
 //!    it) counts only when its evidence is at least `full_rotation_min_evidence` of both scans'
 //!    surface. When no candidate is consistent and supported enough, the reserve is refined too
 //!    and all are judged again; a pose only the reserve found counts only when it is still clean
-//!    refined, with evidence of at least `clean_min_evidence` of both scans' surface. The best-supported consistent candidate is
+//!    refined, with evidence of at least `clean_min_evidence` of both scans' surface. The
+//!    best-supported consistent candidate, refined in full (when it fails then, the next one
+//!    refined in full, and so on; the one that failed still counts as an alternative), is
 //!    - `matched` when it has enough agreeing points, its pose is well determined (the
 //!      covariance's largest position and heading deviations are small: a bare corridor is not)
 //!      and no distinct consistent alternative comes within `ambiguity_ratio` of its evidence,
@@ -669,7 +672,9 @@ const RESCUE_POINTS: usize = 150;
 /// `BEYOND_CANDIDATES` of the rest, distinct from them and each with at least
 /// `min_coarse_share` of the strongest one's coarse rank. One of the rest near a kept one found
 /// by votes lends it its pose when it ranks higher: the votes vouch for that pose, and the
-/// higher-ranked start is the better one to refine. Hypotheses beyond the votes are tested by
+/// higher-ranked start is the better one to refine; one near a survivor found by votes that the
+/// `refined` slots crowded out (strong enough, by `min_coarse_share`, to be kept but for them) is
+/// vouched for all the same. Hypotheses beyond the votes are tested by
 /// the thousand: mixed in, they would take the refined slots with poses that mostly do not count
 /// once refined (they need `full_rotation_min_evidence`), and push out the rival that makes a
 /// wrong answer ambiguous (a held-out yujin-room pair at 7 % overlap: matched 9 m off).
@@ -677,6 +682,14 @@ fn found_then_beyond(scored: Vec<Candidate>, d: &DecisionParams) -> Vec<Candidat
     let best_rank = scored.iter().map(|c| c.coarse_rank).fold(0.0, f64::max);
     let (found, beyond): (Vec<Candidate>, Vec<Candidate>) =
         scored.into_iter().partition(|c| !c.beyond_votes);
+    // Those found by votes strong enough to be refined (as `keep_distinct` judges), slots aside:
+    // the votes found these poses, and more testing beyond them does not make them less likely.
+    let top_found = found.iter().map(|c| c.coarse_rank).fold(0.0, f64::max);
+    let found_poses: Vec<Pose2> = found
+        .iter()
+        .filter(|c| c.coarse_rank >= d.min_coarse_share * top_found)
+        .map(|c| c.a_from_b)
+        .collect();
     let mut kept = keep_distinct(found, d);
     let mut extra = Vec::new();
     for c in distinct_best(beyond, d, usize::MAX, 0.0) {
@@ -695,7 +708,16 @@ fn found_then_beyond(scored: Vec<Candidate>, d: &DecisionParams) -> Vec<Candidat
                 };
             }
         } else if extra.len() < BEYOND_CANDIDATES {
-            extra.push(c);
+            // Near one found by votes that stronger ones crowded out of the slots: vouched for
+            // all the same. (Two held-out fused L-corridor pairs: the truth, 16 and 24 % overlap,
+            // found by votes but crowded out by sixteen 90° twins, came back from beyond the
+            // votes with 0.24 and 0.21 of the surface agreeing, under the 0.3 asked of a pose
+            // only they found: `no_match`.)
+            let vouched = found_poses.iter().any(|p| !d.distinct(p, &c.a_from_b));
+            extra.push(Candidate {
+                beyond_votes: !vouched,
+                ..c
+            });
         }
     }
     kept.extend(extra);
@@ -783,13 +805,7 @@ pub(crate) fn judge(
     //    the winner is refined in full from its quick pose. (Starting that at the final gate
     //    instead of the widest saves a third of the time and costs real pairs: on the CARMEN
     //    benchmark, 3 % of the 30–50 % band.)
-    let quick = RefineParams {
-        max_iterations: params.refine.max_iterations.min(RANKING_ITERATIONS),
-        max_points: params.refine.max_points.min(RANKING_POINTS),
-        converged_m: params.refine.converged_m.max(RANKING_CONVERGED_M),
-        converged_deg: params.refine.converged_deg.max(RANKING_CONVERGED_DEG),
-        ..params.refine.clone()
-    };
+    let quick = quick_refine_params(params);
     let refine_all = |candidates: &[Candidate]| -> Vec<Refined> {
         candidates
             .par_iter()
@@ -811,6 +827,18 @@ pub(crate) fn judge(
         first
     } else {
         second
+    }
+}
+
+/// The quick refinement that ranks the shortlist: fewer points and iterations, looser
+/// convergence.
+fn quick_refine_params(params: &RegisterParams) -> RefineParams {
+    RefineParams {
+        max_iterations: params.refine.max_iterations.min(RANKING_ITERATIONS),
+        max_points: params.refine.max_points.min(RANKING_POINTS),
+        converged_m: params.refine.converged_m.max(RANKING_CONVERGED_M),
+        converged_deg: params.refine.converged_deg.max(RANKING_CONVERGED_DEG),
+        ..params.refine.clone()
     }
 }
 
@@ -857,15 +885,18 @@ fn conclude(
         ..Default::default()
     };
     // Refined in full, the answer is judged as its quick refinement was; a pose only the clean
-    // reserve found must still be vouched for there (clean once refined).
+    // reserve found must still be vouched for there (clean once refined). One that fails refined
+    // in full gives way to the next consistent one (it stays among the alternatives, where its
+    // quick test may well rival that one): the first failing used to end the search at
+    // `no_match` with the truth next in line (a held-out fused utexas-gdc-2 pair at 29 %).
     let best = distinct
         .iter()
-        .position(acceptable)
-        .map(|i| Refined {
-            reserve: distinct[i].reserve,
-            ..refine_one(a, b, &distinct[i].a_from_b, &params.refine, params, strict)
+        .filter(|r| acceptable(r))
+        .map(|r| Refined {
+            reserve: r.reserve,
+            ..refine_one(a, b, &r.a_from_b, &params.refine, params, strict)
         })
-        .filter(|r| acceptable(r) && inside(&r.a_from_b) && (!r.reserve || r.vouched(d)));
+        .find(|r| acceptable(r) && inside(&r.a_from_b) && (!r.reserve || r.vouched(d)));
     let Some(best) = best else {
         return Registration {
             status: Status::NoMatch,
@@ -1515,16 +1546,21 @@ mod tests {
         assert!(!shifted.outexplains(&answer, &off));
     }
 
-    #[test]
-    fn candidates_beyond_the_votes_never_crowd_out_those_found_by_votes() {
-        let d = DecisionParams::default();
-        let c = |x: f64, coarse_rank: f64, beyond_votes: bool| Candidate {
+    /// A coarse candidate at x along the x axis, unrefined.
+    fn candidate_at(x: f64, coarse_rank: f64, beyond_votes: bool) -> Candidate {
+        Candidate {
             a_from_b: Pose2::new(x, 0.0, 0.0),
             coarse_rank,
             clean: false,
             beyond_votes,
             reserve: false,
-        };
+        }
+    }
+
+    #[test]
+    fn candidates_beyond_the_votes_never_crowd_out_those_found_by_votes() {
+        let d = DecisionParams::default();
+        let c = candidate_at;
         // 16 found by votes, ranks 10…25; 30 beyond them, all stronger (ranks 30…59), and one
         // stronger still at the pose of a found one.
         let mut scored: Vec<Candidate> = (0..16)
@@ -1570,6 +1606,78 @@ mod tests {
             .collect();
         mixed.extend((0..30).map(|k| c(100.0 + k as f64, 30.0 + k as f64, true)));
         assert!(keep_distinct(mixed, &d).iter().all(|k| k.beyond_votes));
+    }
+
+    #[test]
+    fn a_pose_beyond_the_votes_near_one_the_slots_crowded_out_is_vouched_for_by_the_votes() {
+        let d = DecisionParams::default();
+        let c = candidate_at;
+        // 16 found by votes fill the slots (ranks 20…35); two more found by votes are crowded
+        // out: one strong enough to be refined but for the slots (12 ≥ 0.3 × 35), one not (10).
+        let mut scored: Vec<Candidate> = (0..16)
+            .map(|k| c(k as f64, 20.0 + k as f64, false))
+            .collect();
+        scored.push(c(50.0, 12.0, false));
+        scored.push(c(70.0, 10.0, false));
+        // Beyond the votes, each stronger than either: near the first, near the second, and
+        // near none.
+        scored.extend([
+            c(50.1, 15.0, true),
+            c(70.1, 14.0, true),
+            c(90.0, 13.0, true),
+        ]);
+        let kept = found_then_beyond(scored, &d);
+        let beyond_votes = |x: f64| {
+            kept.iter()
+                .find(|k| k.a_from_b.x == x)
+                .unwrap_or_else(|| panic!("{x} kept: {kept:?}"))
+                .beyond_votes
+        };
+        assert!(!beyond_votes(50.1));
+        assert!(beyond_votes(70.1));
+        assert!(beyond_votes(90.0));
+        // The crowded-out ones themselves are not refined.
+        assert!(!kept
+            .iter()
+            .any(|k| k.a_from_b.x == 50.0 || k.a_from_b.x == 70.0));
+        assert_eq!(kept.len(), 16 + 3);
+    }
+
+    #[test]
+    fn a_candidate_that_fails_refined_in_full_gives_way_to_the_next_and_doubts_it() {
+        // The office pair's truth, quick-refined, behind a candidate whose quick test claimed
+        // more evidence at a pose 200 m off, where refined in full nothing agrees.
+        let (a, b, truth) = office_pair();
+        let params = RegisterParams::default();
+        let strict = Strictness::strict(&params.consistency);
+        let quick = quick_refine_params(&params);
+        let right = refine_one(&a, &b, &truth, &quick, &params, strict);
+        let tally = Tally {
+            agree_m: right.check.agreeing_m(),
+            ..right.check.b_in_a
+        };
+        let failing = Refined {
+            a_from_b: Pose2::new(200.0, 0.0, 0.0) * truth,
+            check: Consistency {
+                b_in_a: tally,
+                a_in_b: tally,
+            },
+            ..right
+        };
+        assert!(failing.evidence() > right.evidence());
+        let r = conclude(&a, &b, vec![failing, right], &params, None, &quick);
+        // Judged on the truth; the candidate that failed still rivals it by its quick test.
+        assert_eq!(r.status, Status::Ambiguous);
+        assert_eq!(r.doubt, Some(Doubt::Rival));
+        let (dt, dr) = r.a_from_b.expect("a pose").distance_to(&truth);
+        assert!(dt < 0.02 && dr < 0.2f64.to_radians(), "{dt} m, {dr} rad");
+        assert!(r
+            .alternatives
+            .iter()
+            .any(|alt| alt.a_from_b.distance_to(&failing.a_from_b).0 < 1e-9));
+        // Alone, the truth matches.
+        let alone = conclude(&a, &b, vec![right], &params, None, &quick);
+        assert_eq!(alone.status, Status::Matched);
     }
 
     #[test]
