@@ -13,8 +13,8 @@
 //!    `distinct_deg` apart) go on: at most `refined` of those found by votes, and at most eight
 //!    more beyond them, so that the thousands tested beyond the votes never crowd out the
 //!    strongest by votes (one of those near a survivor found by votes that the slots crowded out
-//!    counts as found by votes). One of the strongest that fails is aligned briefly and tested again
-//!    (a vote peak can sit half a metre from its pose). The best `clean_candidates` distinct
+//!    counts as found by votes). One of the strongest that fails is aligned briefly and tested
+//!    again (a vote peak can sit half a metre from its pose). The best `clean_candidates` distinct
 //!    ones the coarse test found clean (nothing in free space), beyond those, are held in
 //!    reserve. The paper's MATCH (eq. 14) is computed for the poses that are refined and
 //!    reported with the result, but does not rank: it rewards aligned segments wherever they
@@ -674,10 +674,10 @@ const RESCUE_POINTS: usize = 150;
 /// by votes lends it its pose when it ranks higher: the votes vouch for that pose, and the
 /// higher-ranked start is the better one to refine; one near a survivor found by votes that the
 /// `refined` slots crowded out (strong enough, by `min_coarse_share`, to be kept but for them) is
-/// vouched for all the same. Hypotheses beyond the votes are tested by
-/// the thousand: mixed in, they would take the refined slots with poses that mostly do not count
-/// once refined (they need `full_rotation_min_evidence`), and push out the rival that makes a
-/// wrong answer ambiguous (a held-out yujin-room pair at 7 % overlap: matched 9 m off).
+/// vouched for all the same. Hypotheses beyond the votes are tested by the thousand: mixed in,
+/// they would take the refined slots with poses that mostly do not count once refined (they
+/// need `full_rotation_min_evidence`), and push out the rival that makes a wrong answer
+/// ambiguous (a held-out yujin-room pair at 7 % overlap: matched 9 m off).
 fn found_then_beyond(scored: Vec<Candidate>, d: &DecisionParams) -> Vec<Candidate> {
     let best_rank = scored.iter().map(|c| c.coarse_rank).fold(0.0, f64::max);
     let (found, beyond): (Vec<Candidate>, Vec<Candidate>) =
