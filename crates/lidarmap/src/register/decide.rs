@@ -216,7 +216,7 @@ impl Default for DecisionParams {
             clean_candidates: 8,
             clean_min_evidence: 0.2,
             point_rotations: 12,
-            refined: 16,
+            refined: 32,
             min_coarse_share: 0.3,
             distinct_m: 0.5,
             distinct_deg: 5.0,
@@ -710,9 +710,9 @@ fn found_then_beyond(scored: Vec<Candidate>, d: &DecisionParams) -> Vec<Candidat
         } else if extra.len() < BEYOND_CANDIDATES {
             // Near one found by votes that stronger ones crowded out of the slots: vouched for
             // all the same. (Two held-out fused L-corridor pairs: the truth, 16 and 24 % overlap,
-            // found by votes but crowded out by sixteen 90° twins, came back from beyond the
-            // votes with 0.24 and 0.21 of the surface agreeing, under the 0.3 asked of a pose
-            // only they found: `no_match`.)
+            // found by votes but crowded out by sixteen 90° twins, every slot there was then,
+            // came back from beyond the votes with 0.24 and 0.21 of the surface agreeing, under
+            // the 0.3 asked of a pose only they found: `no_match`.)
             let vouched = found_poses.iter().any(|p| !d.distinct(p, &c.a_from_b));
             extra.push(Candidate {
                 beyond_votes: !vouched,
@@ -1601,10 +1601,11 @@ mod tests {
             .collect();
         assert_eq!(xs, [0.0, 100.0, 300.0]);
         // Mixed in as before, the beyond ones would take every slot.
-        let mut mixed: Vec<Candidate> = (0..16)
+        let slots = d.refined;
+        let mut mixed: Vec<Candidate> = (0..slots)
             .map(|k| c(k as f64, 10.0 + k as f64, false))
             .collect();
-        mixed.extend((0..30).map(|k| c(100.0 + k as f64, 30.0 + k as f64, true)));
+        mixed.extend((0..slots + 14).map(|k| c(1000.0 + k as f64, (10 + slots + k) as f64, true)));
         assert!(keep_distinct(mixed, &d).iter().all(|k| k.beyond_votes));
     }
 
@@ -1612,13 +1613,15 @@ mod tests {
     fn a_pose_beyond_the_votes_near_one_the_slots_crowded_out_is_vouched_for_by_the_votes() {
         let d = DecisionParams::default();
         let c = candidate_at;
-        // 16 found by votes fill the slots (ranks 20…35); two more found by votes are crowded
-        // out: one strong enough to be refined but for the slots (12 ≥ 0.3 × 35), one not (10).
-        let mut scored: Vec<Candidate> = (0..16)
-            .map(|k| c(k as f64, 20.0 + k as f64, false))
+        // Found by votes, as many as there are slots (ranks 40 down to 30); two more found by
+        // votes are crowded out: one strong enough to be refined but for the slots
+        // (13 ≥ 0.3 × 40), one not (11).
+        let slots = d.refined;
+        let mut scored: Vec<Candidate> = (0..slots)
+            .map(|k| c(k as f64, 40.0 - 10.0 * k as f64 / slots as f64, false))
             .collect();
-        scored.push(c(50.0, 12.0, false));
-        scored.push(c(70.0, 10.0, false));
+        scored.push(c(50.0, 13.0, false));
+        scored.push(c(70.0, 11.0, false));
         // Beyond the votes, each stronger than either: near the first, near the second, and
         // near none.
         scored.extend([
@@ -1640,7 +1643,7 @@ mod tests {
         assert!(!kept
             .iter()
             .any(|k| k.a_from_b.x == 50.0 || k.a_from_b.x == 70.0));
-        assert_eq!(kept.len(), 16 + 3);
+        assert_eq!(kept.len(), slots + 3);
     }
 
     #[test]
@@ -1784,12 +1787,16 @@ mod tests {
         // Two sensors of the bundled L corridor that share about 16 % of what they see (`bench
         // accuracy` pair 12). The strongest candidates, all metres off, explain more at the
         // coarse tolerance than the truth, which the coarse test finds clean; none of them
-        // survives its strict test.
+        // survives its strict test. With 16 refined slots (the default until the thirteenth
+        // session) the strongest crowd the truth out; with the 32 of today it is refined with
+        // them.
         let world = WorldKind::LCorridor.scenario().world;
         let world_from_a = Pose2::new(2.946, 0.201, 1.2539);
         let world_from_b = Pose2::new(0.132, 6.341, -0.4468);
         let (a, b, truth) = simulated_pair(&world, &world_from_a, &world_from_b, 2);
-        let mut params = RegisterParams::default();
+        let defaults = RegisterParams::default();
+        let mut params = defaults.clone();
+        params.decision.refined = 16;
         let near_truth = |p: &Pose2| {
             let (dt, dr) = p.distance_to(&truth);
             dt < 0.3 && dr < 3f64.to_radians()
@@ -1804,6 +1811,11 @@ mod tests {
         assert!(dt < 0.02 && dr < 0.2f64.to_radians(), "{dt} m, {dr} rad");
         params.decision.clean_candidates = 0;
         assert_eq!(register(&a, &b, &params).unwrap().status, Status::NoMatch);
+        let list = shortlist(&a, &b, &hypotheses, &defaults);
+        assert!(list.strongest.iter().any(|c| near_truth(&c.a_from_b)));
+        let found = register(&a, &b, &defaults).unwrap();
+        assert_eq!(found.status, Status::Matched);
+        assert!(near_truth(&found.a_from_b.unwrap()));
     }
 
     #[test]

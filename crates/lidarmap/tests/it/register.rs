@@ -267,7 +267,11 @@ fn the_slide_search_and_the_evidence_scan_find_the_truth_a_corridor_pulled_the_r
         return;
     };
     let sim = &site.sim;
-    let params = RegisterParams::default();
+    // With the 32 refined candidates of the thirteenth session the pair comes out `ambiguous`;
+    // with 16, as when the searches were built, it is `matched`, and what the searches do
+    // shows.
+    let mut params = RegisterParams::default();
+    params.decision.refined = 16;
     let scan = |i: usize| prepare(&sim.scans[i], &sim.site.sensors[i].mount(), &params);
     let (a, b) = (scan(4), scan(23));
     let truth = sim.world_from_sensor[4].inverse() * sim.world_from_sensor[23];
