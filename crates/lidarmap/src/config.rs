@@ -196,6 +196,10 @@ pub const COMMENTS: &[(&str, &str)] = &[
         "Where the answer's position is at least twice as uncertain along one direction as across it, the evidence is also sampled every 5 cm from distinct_m out to this far either side along it; the best sample on each side, tested in full, that rivals the answer makes it ambiguous: down a corridor whose walls have a few small bumps the covariance can look pinned while a pose a metre along explains nearly as much [m]. 0: no rival scan.",
     ),
     (
+        "decision.corridor_reach_m",
+        "When no candidate is consistent, the coarse test is also sampled every 0.2 m up to this far either side along the line of each candidate found by votes that lies along a corridor's walls (its position twice as uncertain along one direction as across it), and the best local maxima are refined as candidates beyond the votes: in a corridor the two scans' segments of one wall need not share any length at the truth, so the translation along it has no vote peak. Level sensors only [m]. 0: no search.",
+    ),
+    (
         "decision.passer_by_m",
         "A distinct alternative also makes the answer ambiguous when it would rival it but for passers-by: small objects (groups no longer than this end to end) in the other sensor's free space that the other scan does not confirm at the answer, forgiven in both. With people about, the pose that hides them in the other's shadow is cleaner than the truth and every twin. The forgiven rival must then contradict at most 0.1 m more than the answer and be acceptable by itself; only ever a doubt [m]. 0: off.",
     ),

@@ -26,7 +26,12 @@
 //!    it) counts only when its evidence is at least `full_rotation_min_evidence` of both scans'
 //!    surface. When no candidate is consistent and supported enough, the reserve is refined too
 //!    and all are judged again; a pose only the reserve found counts only when it is still clean
-//!    refined, with evidence of at least `clean_min_evidence` of both scans' surface. The
+//!    refined, with evidence of at least `clean_min_evidence` of both scans' surface. When still
+//!    nothing is consistent (level sensors), the **corridor search**: hypotheses whose position is
+//!    at least twice as uncertain along one direction as across it lie along a corridor's walls,
+//!    where the truth can be metres from any vote peak; their lines are sampled with the coarse
+//!    test every 0.2 m up to `corridor_reach_m` either side and the best local maxima refined, as
+//!    candidates beyond the votes. The
 //!    best-supported consistent candidate, refined in full (when it fails then, the next one
 //!    refined in full, and so on; the one that failed still counts as an alternative), is
 //!    - `matched` when it has enough agreeing points, its pose is well determined (the
@@ -71,7 +76,7 @@ use crate::register::consistency::{
 };
 use crate::register::hypotheses::{point_pair_hypotheses, Hypothesis};
 use crate::register::prepared::PreparedScan;
-use crate::register::refine::{refine, RefineParams, Refinement};
+use crate::register::refine::{information, refine, RefineParams, Refinement};
 use crate::register::score::{match_score, ScoreScratch};
 use crate::register::RegisterParams;
 use rayon::prelude::*;
@@ -195,6 +200,13 @@ pub struct DecisionParams {
     /// ambiguous: down a corridor whose walls have a few small bumps the covariance can look
     /// pinned while a pose a metre along explains nearly as much [m]. 0: no rival scan.
     pub rival_reach_m: f64,
+    /// When no candidate is consistent, the coarse test is also sampled every 0.2 m up to this
+    /// far either side along the weak axis of each candidate found by votes that lies along a
+    /// corridor's walls (its position twice as uncertain along one direction as across it), and
+    /// the best local maxima are refined as candidates beyond the votes: in a corridor the two
+    /// scans' segments of one wall need not share any length at the truth, so the translation
+    /// along it has no vote peak. Level sensors only [m]. 0: no search.
+    pub corridor_reach_m: f64,
     /// A distinct alternative also makes the answer ambiguous when it would rival it but for
     /// passers-by: small objects (groups no longer than this end to end) in the other sensor's
     /// free space that the other scan does not confirm at the answer, forgiven in both. With
@@ -235,6 +247,7 @@ impl Default for DecisionParams {
             slide_step_m: 0.2,
             scan_reach_m: 0.4,
             rival_reach_m: 3.0,
+            corridor_reach_m: 20.0,
             passer_by_m: 0.5,
         }
     }
@@ -330,6 +343,12 @@ impl DecisionParams {
         check_range("decision.slide_step_m", self.slide_step_m, 0.0, 10.0)?;
         check_closed("decision.scan_reach_m", self.scan_reach_m, 0.0, 10.0)?;
         check_closed("decision.rival_reach_m", self.rival_reach_m, 0.0, 100.0)?;
+        check_closed(
+            "decision.corridor_reach_m",
+            self.corridor_reach_m,
+            0.0,
+            1000.0,
+        )?;
         check_closed("decision.passer_by_m", self.passer_by_m, 0.0, 10.0)
     }
 
@@ -796,6 +815,7 @@ const RANKING_CONVERGED_DEG: f64 = 1e-3;
 pub(crate) fn judge(
     a: &PreparedScan,
     b: &PreparedScan,
+    hypotheses: &[Hypothesis],
     shortlist: &Shortlist,
     params: &RegisterParams,
     region: Option<&Region>,
@@ -818,17 +838,186 @@ pub(crate) fn judge(
     };
     let mut refined = refine_all(&shortlist.strongest);
     let first = conclude(a, b, refined.clone(), params, region, &quick);
-    if first.doubt != Some(Doubt::NothingConsistent) || shortlist.clean.is_empty() {
+    if first.doubt != Some(Doubt::NothingConsistent) {
         return first;
     }
-    refined.extend(refine_all(&shortlist.clean));
-    let second = conclude(a, b, refined, params, region, &quick);
-    if second.status == Status::NoMatch {
+    if !shortlist.clean.is_empty() {
+        refined.extend(refine_all(&shortlist.clean));
+        let second = conclude(a, b, refined.clone(), params, region, &quick);
+        if second.status != Status::NoMatch {
+            return second;
+        }
+    }
+    let along = along_corridors(a, b, hypotheses, params, &quick, strict);
+    if along.is_empty() {
+        return first;
+    }
+    refined.extend(along);
+    let third = conclude(a, b, refined, params, region, &quick);
+    if third.status == Status::NoMatch {
         first
     } else {
-        second
+        third
     }
 }
+
+/// The corridor search, when no candidate is consistent (level sensors only, as the full
+/// rotations): hypotheses whose position, at their heading, is at least twice as uncertain along
+/// one direction as across it lie on a line of poses along a corridor's walls, and the truth may
+/// be far along it from any vote peak. The lines (at most `CORRIDOR_RIDGES`: the first
+/// `CORRIDOR_PROBES` hypotheses by votes not on a line already found are probed, each giving its
+/// line's direction from the refinement's information at its pose), best pinned across first
+/// (the largest eigenvalue of the information's position block), are sampled with the coarse test every
+/// `CORRIDOR_STEP_M` up to `decision.corridor_reach_m` either side; the strongest local maxima of
+/// its evidence (at most `CORRIDOR_CANDIDATES` distinct), refined quickly, are candidates
+/// beyond the votes (they count with `full_rotation_min_evidence`).
+///
+/// Why: in a corridor each scan has its near walls as segments and its far ones as sparse
+/// points at grazing incidence, so the two scans' segments of one wall need not share any
+/// length at the truth. The rotation and the line across the corridor are found, but the
+/// translation along it has no vote peak: the held-out CARMEN pairs at 30–50 % overlap had nine
+/// clean truths (support 0.33–0.50) with no hypothesis within 0.5 m, the nearest on the same
+/// line 2–11 m along it.
+fn along_corridors(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    hypotheses: &[Hypothesis],
+    params: &RegisterParams,
+    quick: &RefineParams,
+    strict: Strictness,
+) -> Vec<Refined> {
+    let d = &params.decision;
+    let level = a.view.pitch_rad == 0.0 && b.view.pitch_rad == 0.0;
+    if d.corridor_reach_m <= 0.0 || !level {
+        return Vec::new();
+    }
+    let lines = corridor_lines(a, b, hypotheses, params);
+    if lines.is_empty() {
+        return Vec::new();
+    }
+    let coarse = Strictness::coarse(&params.consistency);
+    let within = Within {
+        max_violation_ratio: params.consistency.coarse_max_violation_ratio,
+        min_agree_share: 0.25 * d.full_rotation_min_evidence,
+    };
+    let step = CORRIDOR_STEP_M;
+    let n = (d.corridor_reach_m / step).round() as i64;
+    let at = |(p, u): &(Pose2, nalgebra::Vector2<f64>), k: i64| {
+        let s = k as f64 * step;
+        Pose2::new(p.x + u.x * s, p.y + u.y * s, p.theta)
+    };
+    let mut peaks: Vec<(f64, Pose2)> = lines
+        .par_iter()
+        .flat_map_iter(|line| {
+            let evidence: Vec<Option<f64>> = (-n..=n)
+                .map(|k| {
+                    check_consistency_within(
+                        a,
+                        b,
+                        &at(line, k),
+                        &params.consistency,
+                        coarse,
+                        within,
+                    )
+                    .map(|c| evidence_m(&c, COARSE_CONTRADICTION_WEIGHT))
+                })
+                .collect();
+            // Local maxima (a plateau counts once, at its first sample).
+            (0..evidence.len())
+                .filter_map(|i| {
+                    let e = evidence[i]?;
+                    let before = i.checked_sub(1).and_then(|j| evidence[j]);
+                    let after = evidence.get(i + 1).copied().flatten();
+                    (before.is_none_or(|x| e > x) && after.is_none_or(|x| e >= x))
+                        .then(|| (e, at(line, i as i64 - n)))
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    peaks.sort_by(|x, y| y.0.total_cmp(&x.0));
+    let mut kept: Vec<Pose2> = Vec::new();
+    for (_, p) in peaks {
+        if kept.len() == CORRIDOR_CANDIDATES {
+            break;
+        }
+        if kept.iter().all(|k| d.distinct(k, &p)) {
+            kept.push(p);
+        }
+    }
+    kept.par_iter()
+        .map(|p| Refined {
+            beyond_votes: true,
+            ..refine_one(a, b, p, quick, params, strict)
+        })
+        .collect()
+}
+
+/// The corridor search's lines: (a pose on it, its direction), strongest first.
+fn corridor_lines(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    hypotheses: &[Hypothesis],
+    params: &RegisterParams,
+) -> Vec<(Pose2, nalgebra::Vector2<f64>)> {
+    let d = &params.decision;
+    let probe = RefineParams {
+        max_points: CORRIDOR_PROBE_POINTS,
+        ..params.refine.clone()
+    };
+    // (pose, direction, information across it)
+    let mut lines: Vec<(Pose2, nalgebra::Vector2<f64>, f64)> = Vec::new();
+    let mut probed = 0;
+    for h in hypotheses {
+        let p = &h.a_from_b;
+        let on = lines.iter_mut().find(|(q, u, _)| {
+            let off = p.translation() - q.translation();
+            angle_diff(p.theta, q.theta).abs() <= d.distinct_deg.to_radians()
+                && (off.x * u.y - off.y * u.x).abs() <= d.distinct_m
+        });
+        if on.is_some() {
+            continue;
+        }
+        if probed == CORRIDOR_PROBES {
+            continue;
+        }
+        probed += 1;
+        let info = information(a, b, p, params.refine.initial_gate_m, &probe);
+        // At its heading the position's information is the translation block; its weakest
+        // direction is the line's.
+        let Some((axis, anisotropy)) =
+            weak_axis_of_information(info.fixed_view::<2, 2>(0, 0).into_owned())
+        else {
+            continue;
+        };
+        if anisotropy >= SCAN_ANISOTROPY {
+            let across = info.fixed_view::<2, 2>(0, 0).symmetric_eigenvalues().max();
+            lines.push((*p, axis, across));
+        }
+    }
+    lines.sort_by(|x, y| y.2.total_cmp(&x.2));
+    lines
+        .into_iter()
+        .take(CORRIDOR_RIDGES)
+        .map(|(p, u, _)| (p, u))
+        .collect()
+}
+
+/// The direction a position information matrix is smallest along (unit), and how many times
+/// larger the deviation along it is than across it; `None` when singular or not finite.
+fn weak_axis_of_information(info: nalgebra::Matrix2<f64>) -> Option<(nalgebra::Vector2<f64>, f64)> {
+    weak_axis_of(info.try_inverse()?)
+}
+
+/// The corridor search's step [m]: the translation grid's cell.
+const CORRIDOR_STEP_M: f64 = 0.2;
+/// Distinct lines it samples, at most [-] …
+const CORRIDOR_RIDGES: usize = 8;
+/// … and the distinct local maxima it refines [-].
+const CORRIDOR_CANDIDATES: usize = 8;
+/// Hypotheses whose direction is probed, at most (those on a line already found are not) [-] …
+const CORRIDOR_PROBES: usize = 256;
+/// … each on this many points per scan [-].
+const CORRIDOR_PROBE_POINTS: usize = 100;
 
 /// The quick refinement that ranks the shortlist: fewer points and iterations, looser
 /// convergence.
@@ -2002,5 +2191,32 @@ mod tests {
         );
         let rescued = shortlist(&a, &b, &hypotheses, &params).strongest;
         assert!(near_truth(&rescued), "{rescued:?} vs {truth:?}");
+    }
+
+    #[test]
+    fn the_corridor_search_finds_a_truth_no_vote_peak_is_near() {
+        // `bench accuracy --seed 1 --placements 6 --verbose` without real maps, pair #71: two
+        // sensors in the bundled floor's corridor, 35 % overlap. No candidate found by votes is
+        // consistent; the truth lies along the corridor from them.
+        use crate::eval::{evaluate, sim_pairs, SimPairParams};
+        let pairs = sim_pairs(
+            None,
+            &SimPairParams {
+                placements_per_world: 6,
+                seed: 1,
+                ..SimPairParams::default()
+            },
+        );
+        let pair = &pairs[71];
+        assert_eq!(pair.source, "floor");
+        let mut params = RegisterParams::default();
+        let found = evaluate(pair, &params, None);
+        assert_eq!(found.status, Status::Matched, "{found:?}");
+        let (dt, dr) = found.error.unwrap();
+        assert!(dt < 0.05 && dr < 0.5f64.to_radians(), "{dt} m, {dr} rad");
+        params.decision.corridor_reach_m = 0.0;
+        let plain = evaluate(pair, &params, None);
+        assert_eq!(plain.status, Status::NoMatch, "{plain:?}");
+        assert_eq!(plain.doubt, Some(Doubt::NothingConsistent));
     }
 }

@@ -131,7 +131,7 @@ pub fn register(
     //    free-space check (§3.5).
     let candidates = decide::shortlist(a, b, &hypotheses, params);
     // 4. Refine each locally; judge confidence against the best distinct alternative.
-    let mut result = decide::judge(a, b, &candidates, params, None);
+    let mut result = decide::judge(a, b, &hypotheses, &candidates, params, None);
     result.diagnostics.hypotheses = hypotheses.len();
     result.diagnostics.time_ms = started.elapsed().as_secs_f64() * 1e3;
     Ok(result)
@@ -180,7 +180,8 @@ pub fn register_near(
     within.decision.full_rotations = 0;
     let candidates =
         decide::shortlist(a, b, &hypotheses, &within).filter(|pose| loose.contains(pose));
-    let mut result = decide::judge(a, b, &candidates, &within, Some(region));
+    // No corridor search: the region's grid is tested in full.
+    let mut result = decide::judge(a, b, &[], &candidates, &within, Some(region));
     result.diagnostics.hypotheses = voted;
     result.diagnostics.time_ms = started.elapsed().as_secs_f64() * 1e3;
     Ok(result)

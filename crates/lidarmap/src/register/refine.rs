@@ -160,7 +160,19 @@ pub fn refine(
     }
 }
 
-/// The normal equations of one iteration.
+/// The information Σ w JᵀJ of the refinement's residuals at `a_from_b` with a correspondence
+/// gate of `gate_m` (one iteration's, on at most `params.max_points` points per scan): how well
+/// the scans pin each direction of the pose there.
+pub(crate) fn information(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    a_from_b: &Pose2,
+    gate_m: f64,
+    params: &RefineParams,
+) -> Matrix3<f64> {
+    accumulate(a, b, a_from_b, gate_m, params).h
+}
+
 /// True when the step `delta` (x, y, θ) undoes `previous`: their sum is a tenth of either, with
 /// a heading counted at a lever of 1 m.
 fn reverses(delta: &Vector3<f64>, previous: &Vector3<f64>) -> bool {
@@ -168,6 +180,7 @@ fn reverses(delta: &Vector3<f64>, previous: &Vector3<f64>) -> bool {
     size > 0.0 && (delta + previous).norm() <= 0.1 * size
 }
 
+/// The normal equations of one iteration.
 #[derive(Debug, Clone, Copy)]
 struct Normal {
     h: Matrix3<f64>,

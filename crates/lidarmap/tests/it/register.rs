@@ -372,6 +372,17 @@ fn a_real_corridor_pair_only_point_pairs_find_is_found() {
     let mut without = RegisterParams::default();
     no_scan(&mut without);
     without.decision.full_rotation_point_peaks = 0;
+    // Without them the corridor search (sixteenth session) finds it too, from the line pairs'
+    // poses across the corridor; off as well, to test the point pairs alone.
+    let (along, _) = carmen_pair(LOG, 77, 9, &without).unwrap();
+    assert_eq!(along.status, Status::Ambiguous, "{along:?}");
+    let (dt, dr) = along.a_from_b.unwrap().distance_to(&truth);
+    assert!(
+        dt < 0.1 && dr.to_degrees() < 1.0,
+        "off by {dt:.3} m, {:.2}°",
+        dr.to_degrees()
+    );
+    without.decision.corridor_reach_m = 0.0;
     let (missed, _) = carmen_pair(LOG, 77, 9, &without).unwrap();
     assert_eq!(missed.status, Status::NoMatch, "{missed:?}");
 }
