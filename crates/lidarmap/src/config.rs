@@ -129,6 +129,14 @@ pub const COMMENTS: &[(&str, &str)] = &[
         "A pose only that search found (no candidate from the `scored` strongest refined to it) counts, as the answer or as an alternative, only when its evidence (surface agreeing minus 10x surface in the other's free space) is at least this share of both scans' surface: the more poses tested, the likelier one fits by chance [-].",
     ),
     (
+        "decision.segment_backed_min_evidence",
+        "... or at least this share, when the two scans' segments also agree there (the paper's MATCH, eq. 14, at least segment_backed_min_match): at 20-30 % overlap a true pose only the full rotations find can have no more than a quarter of the surface agreeing, and the chance fits with as little are mostly clutter agreeing without one wall segment on another [-].",
+    ),
+    (
+        "decision.segment_backed_min_match",
+        "The MATCH that backs such a pose (about one segment pair shared end to end scores 1) [-].",
+    ),
+    (
         "decision.clean_candidates",
         "When none of the strongest candidates is consistent once refined, up to this many more are refined: the best of those the coarse test found clean (none of either scan's surface in the other's free space, at least min_agreeing_m agreeing) that the strongest crowded out. A wrong pose that lays long walls over each other explains more at the coarse tolerance, contradictions and all, than the truth of a pair that shares little [-]. 0: none.",
     ),

@@ -24,9 +24,11 @@
 //!    overlap and its violation ratio.
 //! 3. **Judge.** A pose only the full rotations found (none of the strongest by votes refined to
 //!    it) counts only when its evidence is at least `full_rotation_min_evidence` of both scans'
-//!    surface. When no candidate is consistent and supported enough, the reserve is refined too
-//!    and all are judged again; a pose only the reserve found counts only when it is still clean
-//!    refined, with evidence of at least `clean_min_evidence` of both scans' surface. When still
+//!    surface, or `segment_backed_min_evidence` where the two scans' segments agree as well (the
+//!    paper's MATCH at the pose at least `segment_backed_min_match`). When no candidate is
+//!    consistent and supported enough, the reserve is refined too and all are judged again; a
+//!    pose only the reserve found counts only when it is still clean refined, with evidence of
+//!    at least `clean_min_evidence` of both scans' surface. When still
 //!    nothing is consistent (level sensors), the **corridor search**: hypotheses whose position is
 //!    at least twice as uncertain along one direction as across it lie along a corridor's walls,
 //!    where the truth can be metres from any vote peak; their lines are sampled with the coarse
@@ -114,6 +116,14 @@ pub struct DecisionParams {
     /// shift at 9 % overlap matched, support 0.22; with the support alone, a tilted pair 3 m off
     /// with 0.67 m in free space, support 0.36) [-].
     pub full_rotation_min_evidence: f64,
+    /// … or at least this share, when the two scans' segments also agree there: the paper's
+    /// MATCH (eq. 14) at the pose is at least `segment_backed_min_match`. At 20–30 % overlap a
+    /// true pose only the full rotations find can have no more than a quarter of the surface
+    /// agreeing; the chance fits with as little are mostly clutter that agrees without one wall
+    /// segment of one scan lying on one of the other's [-].
+    pub segment_backed_min_evidence: f64,
+    /// The MATCH that backs such a pose (about one segment pair shared end to end scores 1) [-].
+    pub segment_backed_min_match: f64,
     /// When none of the strongest candidates is consistent once refined, up to this many more
     /// are refined: the best of those the coarse test found clean (none of either scan's surface
     /// in the other's free space, at least `min_agreeing_m` agreeing) that the strongest crowded
@@ -224,6 +234,8 @@ impl Default for DecisionParams {
             rescued: 16,
             full_rotations: 36,
             full_rotation_min_evidence: 0.3,
+            segment_backed_min_evidence: 0.25,
+            segment_backed_min_match: 0.5,
             full_rotation_point_peaks: 12,
             clean_candidates: 8,
             clean_min_evidence: 0.2,
@@ -268,6 +280,18 @@ impl DecisionParams {
             self.full_rotation_min_evidence,
             0.0,
             1.0,
+        )?;
+        check_closed(
+            "decision.segment_backed_min_evidence",
+            self.segment_backed_min_evidence,
+            0.0,
+            1.0,
+        )?;
+        check_closed(
+            "decision.segment_backed_min_match",
+            self.segment_backed_min_match,
+            0.0,
+            1e6,
         )?;
         check_closed(
             "decision.clean_candidates",
@@ -799,6 +823,8 @@ struct Refined {
     beyond_votes: bool,
     reserve: bool,
     check: Consistency,
+    /// The paper's MATCH (eq. 14) at the pose.
+    match_total: f64,
     covariance: nalgebra::Matrix3<f64>,
     iterations: usize,
 }
@@ -1169,14 +1195,7 @@ fn conclude(
         status,
         a_from_b: Some(best.a_from_b),
         score: best.check.support(),
-        match_score: match_score(
-            a,
-            b,
-            &best.a_from_b,
-            &params.score,
-            &mut ScoreScratch::default(),
-        )
-        .total,
+        match_score: best.match_total,
         overlap: best.check.overlap(),
         violation_ratio: best.check.violation_ratio(),
         covariance,
@@ -1276,11 +1295,15 @@ fn origin_hidden(dst: &PreparedScan, dst_from_src: &Pose2) -> bool {
 impl Refined {
     /// Whether it may count: found among the strongest by votes, or, for a pose only the full
     /// rotations found, with evidence of at least `full_rotation_min_evidence` of both scans'
-    /// surface, and for one only the clean reserve found, still clean once refined (nothing in
-    /// the other's free space) and with `clean_min_evidence`.
+    /// surface (or `segment_backed_min_evidence` with a MATCH of `segment_backed_min_match`),
+    /// and for one only the clean reserve found, still clean once refined (nothing in the
+    /// other's free space) and with `clean_min_evidence`.
     fn vouched(&self, d: &DecisionParams) -> bool {
         let tested = self.check.b_in_a.tested_m + self.check.a_in_b.tested_m;
-        (!self.beyond_votes || self.evidence() >= d.full_rotation_min_evidence * tested)
+        let evidence = self.evidence();
+        let backed = evidence >= d.segment_backed_min_evidence * tested
+            && self.match_total >= d.segment_backed_min_match;
+        (!self.beyond_votes || evidence >= d.full_rotation_min_evidence * tested || backed)
             && (!self.reserve
                 || (self.check.violating_m() == 0.0
                     && self.evidence() >= d.clean_min_evidence * tested))
@@ -1531,6 +1554,7 @@ fn rival_along_weak_axis(
             let shifted = Refined {
                 a_from_b,
                 check: check_consistency(a, b, &a_from_b, &params.consistency, strict),
+                match_total: match_at(a, b, &a_from_b, params),
                 iterations: 0,
                 ..*best
             };
@@ -1618,6 +1642,11 @@ fn refine_one(
     tested(a, b, refine(a, b, start, refine_params), params, strict)
 }
 
+/// The paper's MATCH (eq. 14) at `a_from_b`.
+fn match_at(a: &PreparedScan, b: &PreparedScan, a_from_b: &Pose2, params: &RegisterParams) -> f64 {
+    match_score(a, b, a_from_b, &params.score, &mut ScoreScratch::default()).total
+}
+
 /// A refinement with its strict test.
 fn tested(
     a: &PreparedScan,
@@ -1631,6 +1660,7 @@ fn tested(
         beyond_votes: false,
         reserve: false,
         check: check_consistency(a, b, &r.a_from_b, &params.consistency, strict),
+        match_total: match_at(a, b, &r.a_from_b, params),
         covariance: r.covariance,
         iterations: r.iterations,
     }
@@ -1662,6 +1692,7 @@ mod tests {
                 b_in_a: tally,
                 a_in_b: tally,
             },
+            match_total: 0.0,
             covariance: Matrix3::from_diagonal(&Vector3::new(s2, s2, 1e-8)),
             iterations: 1,
         }
@@ -1959,6 +1990,15 @@ mod tests {
         assert!(beyond(strong).vouched(&d));
         assert!((stained.check.support() - 0.35).abs() < 1e-12);
         assert!(!beyond(stained).vouched(&d));
+        // With the two scans' segments agreeing there (MATCH 0.5), a quarter is enough.
+        assert_eq!(d.segment_backed_min_evidence, 0.25);
+        let backed = |r: Refined, m: f64| Refined {
+            match_total: m,
+            ..beyond(r)
+        };
+        assert!(backed(weak, 0.5).vouched(&d));
+        assert!(!backed(weak, 0.49).vouched(&d));
+        assert!(!backed(refined(9.9, 0.0, 0.01), 2.0).vouched(&d));
         // Only the clean reserve found it: evidence of a fifth of the 40 m tested, 8 m.
         assert_eq!(d.clean_min_evidence, 0.2);
         let reserve = |r: Refined| Refined { reserve: true, ..r };
@@ -2042,6 +2082,7 @@ mod tests {
             beyond_votes: false,
             reserve: false,
             check: check_consistency(&a, &b, &off, &params.consistency, strict),
+            match_total: match_at(&a, &b, &off, &params),
             covariance: Matrix3::from_diagonal(&Vector3::new(0.01, 1e-4, 1e-6)),
             iterations: 1,
         };
@@ -2193,30 +2234,57 @@ mod tests {
         assert!(near_truth(&rescued), "{rescued:?} vs {truth:?}");
     }
 
-    #[test]
-    fn the_corridor_search_finds_a_truth_no_vote_peak_is_near() {
-        // `bench accuracy --seed 1 --placements 6 --verbose` without real maps, pair #71: two
-        // sensors in the bundled floor's corridor, 35 % overlap. No candidate found by votes is
-        // consistent; the truth lies along the corridor from them.
-        use crate::eval::{evaluate, sim_pairs, SimPairParams};
-        let pairs = sim_pairs(
-            None,
-            &SimPairParams {
-                placements_per_world: 6,
-                seed: 1,
-                ..SimPairParams::default()
-            },
-        );
-        let pair = &pairs[71];
-        assert_eq!(pair.source, "floor");
+    /// Pair `index` of the simulated pairs without real maps drawn with `sim`, from `source`:
+    /// `matched` within 5 cm and 0.5° with the defaults. Returns its outcome once `without` has
+    /// changed them.
+    fn matched_by_default(
+        sim: crate::eval::SimPairParams,
+        index: usize,
+        source: &str,
+        without: impl FnOnce(&mut RegisterParams),
+    ) -> crate::eval::Outcome {
+        use crate::eval::{evaluate, sim_pairs};
+        let pairs = sim_pairs(None, &sim);
+        let pair = &pairs[index];
+        assert_eq!(pair.source, source);
         let mut params = RegisterParams::default();
         let found = evaluate(pair, &params, None);
         assert_eq!(found.status, Status::Matched, "{found:?}");
         let (dt, dr) = found.error.unwrap();
         assert!(dt < 0.05 && dr < 0.5f64.to_radians(), "{dt} m, {dr} rad");
-        params.decision.corridor_reach_m = 0.0;
-        let plain = evaluate(pair, &params, None);
+        without(&mut params);
+        evaluate(pair, &params, None)
+    }
+
+    #[test]
+    fn the_corridor_search_finds_a_truth_no_vote_peak_is_near() {
+        // `bench accuracy --seed 1 --placements 6 --verbose` without real maps, pair #71: two
+        // sensors in the bundled floor's corridor, 35 % overlap. No candidate found by votes is
+        // consistent; the truth lies along the corridor from them.
+        let sim = crate::eval::SimPairParams {
+            placements_per_world: 6,
+            seed: 1,
+            ..Default::default()
+        };
+        let plain = matched_by_default(sim, 71, "floor", |p| p.decision.corridor_reach_m = 0.0);
         assert_eq!(plain.status, Status::NoMatch, "{plain:?}");
         assert_eq!(plain.doubt, Some(Doubt::NothingConsistent));
+    }
+
+    #[test]
+    fn a_pose_with_a_quarter_agreeing_counts_when_the_segments_back_it() {
+        // `bench accuracy --seed 3 --people 5 --verbose` without real maps, pair #56: two
+        // sensors of the bundled office sharing 12 % of their view, five people in each scan.
+        // Only the full rotations find the truth, with support 0.29 (evidence under 0.3) and
+        // walls of both scans on each other (MATCH over 0.5).
+        let sim = crate::eval::SimPairParams {
+            people: 5,
+            seed: 3,
+            ..Default::default()
+        };
+        let plain = matched_by_default(sim, 56, "office", |p| {
+            p.decision.segment_backed_min_evidence = p.decision.full_rotation_min_evidence
+        });
+        assert_eq!(plain.status, Status::NoMatch, "{plain:?}");
     }
 }
