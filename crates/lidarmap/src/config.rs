@@ -173,6 +173,10 @@ pub const COMMENTS: &[(&str, &str)] = &[
         "An alternative also makes the result ambiguous when it has ambiguity_ratio of the best one's evidence counted with surface in the other's free space weighted this much instead of 10x: an answer that puts a metre of one scan where the other saw free space is in doubt when a pose that contradicts less explains a fair part as much (most false matches this catches are a room's 180-degree twin) [-].",
     ),
     (
+        "decision.forgiven_doubt_min_agreeing_m",
+        "At that weight, a candidate too weak to be a match itself (agreeing on less than min_agreeing_m) is weighed against an answer agreeing on at least this much with the answer's passers-by forgiven (small objects within passer_by_m the other scan does not confirm at it): five people in a scan put half a metre to a metre and a half of a right answer's surface in the other's free space. Below this, anything in free space still leaves so little overlap about as likely as the answer. Level sensors only [m].",
+    ),
+    (
         "decision.outexplained_max_violation_m",
         "A distinct alternative that agrees on more surface than the answer (after the slide search and the evidence scan) also makes it ambiguous when it puts at most this much surface in the other sensor's free space, however much cleaner the answer is: a shifted pose that explains more and contradicts only a few decimetres says the scans fit in more than one place along the same walls [m] …",
     ),

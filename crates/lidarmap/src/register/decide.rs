@@ -41,7 +41,9 @@
 //!      and no distinct consistent alternative comes within `ambiguity_ratio` of its evidence,
 //!      with contradicted surface weighted 10× or `doubt_contradiction_weight` (an answer that
 //!      puts a metre of one scan in the other's free space is doubted when a cleaner pose
-//!      explains a fair part as much), none would but for passers-by (small objects within
+//!      explains a fair part as much; for level sensors, a pose too weak to be a match itself
+//!      doubts an answer agreeing on `forgiven_doubt_min_agreeing_m` only for what the answer's
+//!      passers-by do not explain), none would but for passers-by (small objects within
 //!      `passer_by_m` that the other scan does not confirm at the answer, forgiven in both:
 //!      with people about, the pose that hides them is cleaner than the truth), and — once the
 //!      slide search and the evidence scan (step 4) have settled the answer — none at about its
@@ -167,6 +169,16 @@ pub struct DecisionParams {
     /// doubt when a pose that contradicts less explains a fair part as much (most of the false
     /// matches this catches are a room's 180° twin) [-].
     pub doubt_contradiction_weight: f64,
+    /// At that weight, a candidate too weak to be a match itself (agreeing on less than
+    /// `min_agreeing_m`) is weighed against an answer agreeing on at least this much with the
+    /// answer's passers-by forgiven (small objects within `passer_by_m` the other scan does not
+    /// confirm at it): five people in a scan put half a metre to a metre and a half of a right
+    /// answer's 11–38 m in the other's free space, and a pose seeing next to nothing in common
+    /// then doubted it. Below this, anything in free space still leaves so little overlap about
+    /// as likely as the answer: the wrong answers that rule alone kept from `matched` (8 m and
+    /// more off, twins at under 10 % overlap) agreed on 4.7–6.8 m. Level sensors only (a tilted
+    /// room's 90° twin had 0.73 m of short groups in free space) [m].
+    pub forgiven_doubt_min_agreeing_m: f64,
     /// A distinct alternative that agrees on more surface than the answer (after the slide
     /// search and the evidence scan) also makes it ambiguous when it puts at most this much
     /// surface in the other sensor's free space, however much cleaner the answer is: a shifted
@@ -223,7 +235,8 @@ pub struct DecisionParams {
     /// people about, the pose that hides them in the other's shadow is cleaner than the truth and
     /// every twin (the periodic corridor with five people: 10 of 24 single-scan pairs were false
     /// matches). The forgiven rival must then contradict at most 0.1 m more than the answer and
-    /// be acceptable by itself; only ever a doubt [m]. 0: off.
+    /// be acceptable by itself; only ever a doubt there (but see
+    /// `forgiven_doubt_min_agreeing_m`) [m]. 0: off.
     pub passer_by_m: f64,
 }
 
@@ -247,6 +260,7 @@ impl Default for DecisionParams {
             ambiguity_ratio: 0.7,
             violation_slack: 0.015,
             doubt_contradiction_weight: 50.0,
+            forgiven_doubt_min_agreeing_m: 8.0,
             outexplained_max_violation_m: 0.5,
             outexplained_max_turn_deg: 10.0,
             min_agreeing_m: 4.0,
@@ -327,6 +341,12 @@ impl DecisionParams {
         check_closed(
             "decision.doubt_contradiction_weight",
             self.doubt_contradiction_weight,
+            0.0,
+            1e6,
+        )?;
+        check_closed(
+            "decision.forgiven_doubt_min_agreeing_m",
+            self.forgiven_doubt_min_agreeing_m,
             0.0,
             1e6,
         )?;
@@ -1135,8 +1155,19 @@ fn conclude(
         .iter()
         .filter(|r| d.distinct(&r.a_from_b, &best.a_from_b))
         .collect();
-    let rival = others.iter().any(|r| r.rivals(&best, d))
-        || rivals_but_for_passers_by(a, b, &best, &others, params, strict);
+    let forgiven = std::cell::OnceCell::new();
+    let forgiven_evidence = || {
+        *forgiven.get_or_init(|| {
+            let check = forgive_passers_by(a, b, &best.a_from_b, params, strict);
+            evidence_m(&check, d.doubt_contradiction_weight)
+        })
+    };
+    // Level sensors only: the one tilted pair of seeds 1–5 it changed became a false match (a
+    // room's 90° twin, its 0.73 m in free space short groups).
+    let forgives = d.passer_by_m > 0.0 && a.view.pitch_rad == 0.0 && b.view.pitch_rad == 0.0;
+    let rival = others.iter().any(|r| {
+        r.rivals(&best, d) && !(forgives && r.weak_rival_forgiven(&best, d, forgiven_evidence))
+    }) || rivals_but_for_passers_by(a, b, &best, &others, params, strict);
     // Two sensors that each sit behind a surface the other measured are in different spaces
     // unless much of what they saw agrees: back-to-back placements on either side of a wall, or
     // rooms alike, explain a little agreement too easily.
@@ -1245,14 +1276,7 @@ fn rivals_but_for_passers_by(
         return false;
     }
     // The passers-by judged at the answer alone: every small object it does not confirm.
-    let passers_by = PassersBy::new(
-        a,
-        b,
-        std::slice::from_ref(&best.a_from_b),
-        &params.consistency,
-        strict,
-        d.passer_by_m,
-    );
+    let passers_by = answers_passers_by(a, b, &best.a_from_b, params, strict);
     let forgiving = strict.forgiving(&passers_by);
     let forgiven = |r: &Refined| Refined {
         check: check_consistency(a, b, &r.a_from_b, &params.consistency, forgiving),
@@ -1266,6 +1290,44 @@ fn rivals_but_for_passers_by(
             && r.check.support() >= d.min_support
             && r.rivals(&best, d)
     })
+}
+
+/// The passers-by at `answer` alone: every small object (a group no longer than
+/// `decision.passer_by_m` end to end) in the other's free space that the other scan does not
+/// confirm there.
+fn answers_passers_by(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    answer: &Pose2,
+    params: &RegisterParams,
+    strict: Strictness,
+) -> PassersBy {
+    PassersBy::new(
+        a,
+        b,
+        std::slice::from_ref(answer),
+        &params.consistency,
+        strict,
+        params.decision.passer_by_m,
+    )
+}
+
+/// The consistency of `answer` with its own passers-by forgiven.
+fn forgive_passers_by(
+    a: &PreparedScan,
+    b: &PreparedScan,
+    answer: &Pose2,
+    params: &RegisterParams,
+    strict: Strictness,
+) -> Consistency {
+    let passers_by = answers_passers_by(a, b, answer, params, strict);
+    check_consistency(
+        a,
+        b,
+        answer,
+        &params.consistency,
+        strict.forgiving(&passers_by),
+    )
 }
 
 /// Surface in the other's free space, beyond the answer's, that a candidate rivalling it but for
@@ -1340,6 +1402,27 @@ impl Refined {
             .iter()
             .any(|&w| evidence_m(&self.check, w) >= d.ambiguity_ratio * evidence_m(&best.check, w));
         as_clean && nearly_as_good
+    }
+
+    /// True when this candidate, which [`rivals`](Self::rivals) `best`, does so only at
+    /// `doubt_contradiction_weight`, agrees on less than a match needs, and falls short of the
+    /// ratio once `best`'s passers-by are forgiven (`forgiven_evidence`: `best`'s evidence at that
+    /// weight then), `best` agreeing on at least `forgiven_doubt_min_agreeing_m`: see that
+    /// parameter. Only the weak: a twin that agrees on as much as a match needs doubts an answer
+    /// whatever the answer's contradictions are (the office pair of the test below, whose 180°
+    /// twin puts 0.79 m of small objects in free space).
+    fn weak_rival_forgiven(
+        &self,
+        best: &Refined,
+        d: &DecisionParams,
+        forgiven_evidence: impl FnOnce() -> f64,
+    ) -> bool {
+        best.check.violating_m() > 0.0
+            && best.check.agreeing_m() >= d.forgiven_doubt_min_agreeing_m
+            && self.check.agreeing_m() < d.min_agreeing_m
+            && self.evidence() < d.ambiguity_ratio * best.evidence()
+            && evidence_m(&self.check, d.doubt_contradiction_weight)
+                < d.ambiguity_ratio * forgiven_evidence()
     }
 
     /// True when this distinct candidate, at about `best`'s heading (within
@@ -1721,6 +1804,25 @@ mod tests {
         assert!(!refined(10.0, 0.3, 0.01).rivals(&best, &d));
         // 0.1 m contradicting: ratio 1.0 %, within the slack of 1.5 %; evidence 9 m.
         assert!(refined(10.0, 0.1, 0.01).rivals(&best, &d));
+    }
+
+    #[test]
+    fn only_a_weak_rival_of_a_strong_answer_is_weighed_against_its_forgiven_evidence() {
+        let d = DecisionParams::default();
+        // Agreeing 21.6 m, 0.49 m in free space: −2.9 m at 50×, 21.6 m once forgiven.
+        let answer = refined(21.6, 0.49, 0.01);
+        let weak = refined(1.5, 0.0, 0.01);
+        assert!(weak.rivals(&answer, &d));
+        assert!(weak.weak_rival_forgiven(&answer, &d, || 21.6));
+        // Unless, forgiven, the answer still has too little evidence (its contradictions were not
+        // small objects): 1.5 m ≥ 0.7 × 2.0 m.
+        assert!(!weak.weak_rival_forgiven(&answer, &d, || 2.0));
+        // A rival agreeing on what a match needs is never forgiven.
+        assert!(!refined(4.1, 0.0, 0.01).weak_rival_forgiven(&answer, &d, || 21.6));
+        // Nor is any rival of an answer agreeing on under 8 m.
+        let weak_answer = refined(4.7, 0.17, 0.01);
+        assert!(weak.rivals(&weak_answer, &d));
+        assert!(!weak.weak_rival_forgiven(&weak_answer, &d, || 4.7));
     }
 
     #[test]
@@ -2286,5 +2388,23 @@ mod tests {
             p.decision.segment_backed_min_evidence = p.decision.full_rotation_min_evidence
         });
         assert_eq!(plain.status, Status::NoMatch, "{plain:?}");
+    }
+
+    #[test]
+    fn people_in_free_space_do_not_let_a_pose_seeing_next_to_nothing_doubt_a_strong_answer() {
+        // `bench accuracy --seed 1 --people 5 --verbose`, pair #59: two sensors of the bundled
+        // office sharing 47 % of their view, five people in each scan. The answer agrees on
+        // 21.6 m and puts 0.49 m (people) in the other's free space, evidence −2.7 m at 50×; a
+        // clean pose agreeing on 2.4 m made it `ambiguous`.
+        let sim = crate::eval::SimPairParams {
+            people: 5,
+            seed: 1,
+            ..Default::default()
+        };
+        let plain = matched_by_default(sim, 59, "office", |p| {
+            p.decision.forgiven_doubt_min_agreeing_m = 1e6
+        });
+        assert_eq!(plain.status, Status::Ambiguous, "{plain:?}");
+        assert_eq!(plain.doubt, Some(Doubt::Rival));
     }
 }
