@@ -617,9 +617,8 @@ pub(crate) fn shortlist(
     let top_votes = hypotheses.first().map_or(0.0, |h| h.votes);
     // The strongest rotations (each hypothesis carries its rotation's θ exactly), tested in
     // full beyond the strongest by votes; not for a tilted sensor.
-    let level = a.view.pitch_rad == 0.0 && b.view.pitch_rad == 0.0;
     let strongest = |wanted: usize| {
-        let wanted = if level { wanted } else { 0 };
+        let wanted = if level(a, b) { wanted } else { 0 };
         let mut thetas: Vec<f64> = Vec::with_capacity(wanted);
         for h in hypotheses {
             if thetas.len() == wanted {
@@ -933,8 +932,7 @@ fn along_corridors(
     strict: Strictness,
 ) -> Vec<Refined> {
     let d = &params.decision;
-    let level = a.view.pitch_rad == 0.0 && b.view.pitch_rad == 0.0;
-    if d.corridor_reach_m <= 0.0 || !level {
+    if d.corridor_reach_m <= 0.0 || !level(a, b) {
         return Vec::new();
     }
     let lines = corridor_lines(a, b, hypotheses, params);
@@ -1014,16 +1012,16 @@ fn corridor_lines(
     let mut lines: Vec<(Pose2, nalgebra::Vector2<f64>, f64)> = Vec::new();
     let mut probed = 0;
     for h in hypotheses {
+        if probed == CORRIDOR_PROBES {
+            break;
+        }
         let p = &h.a_from_b;
-        let on = lines.iter_mut().find(|(q, u, _)| {
+        let on_a_line = lines.iter().any(|(q, u, _)| {
             let off = p.translation() - q.translation();
             angle_diff(p.theta, q.theta).abs() <= d.distinct_deg.to_radians()
                 && (off.x * u.y - off.y * u.x).abs() <= d.distinct_m
         });
-        if on.is_some() {
-            continue;
-        }
-        if probed == CORRIDOR_PROBES {
+        if on_a_line {
             continue;
         }
         probed += 1;
@@ -1064,6 +1062,13 @@ const CORRIDOR_CANDIDATES: usize = 8;
 const CORRIDOR_PROBES: usize = 256;
 /// … each on this many points per scan [-].
 const CORRIDOR_PROBE_POINTS: usize = 100;
+
+/// True when neither sensor is tilted: the searches that test poses beyond the votes (every
+/// rotation in full, the point pairs, the corridor search) and the forgiving of passers-by
+/// against weak rivals are for level pairs only.
+fn level(a: &PreparedScan, b: &PreparedScan) -> bool {
+    a.view.pitch_rad == 0.0 && b.view.pitch_rad == 0.0
+}
 
 /// The quick refinement that ranks the shortlist: fewer points and iterations, looser
 /// convergence.
@@ -1164,7 +1169,7 @@ fn conclude(
     };
     // Level sensors only: the one tilted pair of seeds 1–5 it changed became a false match (a
     // room's 90° twin, its 0.73 m in free space short groups).
-    let forgives = d.passer_by_m > 0.0 && a.view.pitch_rad == 0.0 && b.view.pitch_rad == 0.0;
+    let forgives = d.passer_by_m > 0.0 && level(a, b);
     let rival = others.iter().any(|r| {
         r.rivals(&best, d) && !(forgives && r.weak_rival_forgiven(&best, d, forgiven_evidence))
     }) || rivals_but_for_passers_by(a, b, &best, &others, params, strict);
@@ -1367,8 +1372,7 @@ impl Refined {
             && self.match_total >= d.segment_backed_min_match;
         (!self.beyond_votes || evidence >= d.full_rotation_min_evidence * tested || backed)
             && (!self.reserve
-                || (self.check.violating_m() == 0.0
-                    && self.evidence() >= d.clean_min_evidence * tested))
+                || (self.check.violating_m() == 0.0 && evidence >= d.clean_min_evidence * tested))
     }
 
     /// True when the covariance's largest position and heading deviations are small.
