@@ -4,20 +4,26 @@
 //! Per world: the scenario's own sensors plus random wall placements; one noisy scan each; every
 //! pair's true overlap by ray casting (the mean over both scans of the share of returns the other
 //! sensor also sees); then, per overlap band, a seeded random choice of pairs.
+//!
+//! With people, the overlap is that of the sensors' views of the empty building, from scans
+//! recorded without them: the share of the view two sensors have in common is a matter of where
+//! they are mounted, not of who walks by. So a pair's overlap, and with it the pairs the report
+//! draws, do not depend on how the scans with people are recorded or fused.
 
 use crate::eval::{Band, EvalPair};
 use crate::geometry::Pose2;
 use crate::map::{mounts, simulate_mounted_scan};
 use crate::register::ProjectionParams;
-use crate::scan::{fuse_median, Scan, View};
+use crate::scan::{fuse_median, Mount, Scan, View};
 use crate::sim::{
-    mounted_scan_overlap, place_wall_sensor, scan_overlap, simulate_scan, MapMetadata,
+    mounted_scan_overlap, place_wall_sensor, scan_overlap, simulate_scan, Circle, MapMetadata,
     OccupancyGrid, People, PlacementParams, SensorModel, World, WorldKind,
 };
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use std::borrow::Cow;
 use std::path::Path;
 
 /// How many pairs, from how many placements.
@@ -54,6 +60,9 @@ impl Default for SimPairParams {
 
 /// Radius of a simulated person [m].
 const PERSON_RADIUS_M: f64 = 0.2;
+
+/// Mixed into a world's seed for the random stream of its people-free scans.
+const EMPTY_BUILDING_STREAM: u64 = 0x0e3b_7b1d_1a9c_5f27;
 
 /// The real building maps under `data_dir` (ROS map_server grids) that load, by name. Missing
 /// maps are skipped.
@@ -144,6 +153,13 @@ fn world_pairs(
     );
     let mounts = mounts(poses.len(), params.tilted, &mut rng);
     let people = People::new(params.people, PERSON_RADIUS_M);
+    let shoot = |p: &Pose2, mount: &Mount, crowd: &[Circle], rng: &mut ChaCha8Rng| {
+        if params.tilted {
+            simulate_mounted_scan(world, p, mount, &model, crowd, rng)
+        } else {
+            simulate_scan(world, p, &model, crowd, rng)
+        }
+    };
     let scans: Vec<_> = poses
         .iter()
         .zip(&mounts)
@@ -154,11 +170,7 @@ fn world_pairs(
                 } else {
                     Vec::new()
                 };
-                if params.tilted {
-                    simulate_mounted_scan(world, p, mount, &model, &crowd, &mut rng)
-                } else {
-                    simulate_scan(world, p, &model, &crowd, &mut rng)
-                }
+                shoot(p, mount, &crowd, &mut rng)
             };
             if params.fused_scans <= 1 {
                 return record();
@@ -169,13 +181,27 @@ fn world_pairs(
                 .0
         })
         .collect();
+    // The views of the empty building, for the overlap: the scans themselves when there are no
+    // people, else scans without them. Those and the choice of pairs then come from a stream of
+    // their own, so the pairs drawn are the same whoever walks by and however the scans are fused.
+    let mut empty_rng = ChaCha8Rng::seed_from_u64(seed ^ EMPTY_BUILDING_STREAM);
+    let (overlap_scans, choice_rng) = if params.people > 0 {
+        let empty: Vec<Scan> = poses
+            .iter()
+            .zip(&mounts)
+            .map(|(p, mount)| shoot(p, mount, &[], &mut empty_rng))
+            .collect();
+        (Cow::Owned(empty), &mut empty_rng)
+    } else {
+        (Cow::Borrowed(&scans[..]), &mut rng)
+    };
     let candidates: Vec<(usize, usize)> = (0..poses.len())
         .flat_map(|i| ((i + 1)..poses.len()).map(move |j| (i, j)))
         .collect();
     // The projected views, for the tilted overlap only (the level one reads the scans).
     let floor_margin_m = ProjectionParams::default().floor_margin_m;
     let views: Vec<View> = if params.tilted {
-        scans
+        overlap_scans
             .iter()
             .zip(&mounts)
             .map(|(scan, mount)| View::new(scan, mount, floor_margin_m))
@@ -198,7 +224,7 @@ fn world_pairs(
                         floor_margin_m,
                     )
                 } else {
-                    scan_overlap(world, &poses[a], &scans[a], &poses[b], &model)
+                    scan_overlap(world, &poses[a], &overlap_scans[a], &poses[b], &model)
                 }
             };
             0.5 * (one_way(i, j) + one_way(j, i))
@@ -209,7 +235,7 @@ fn world_pairs(
         let mut mine: Vec<usize> = (0..candidates.len())
             .filter(|&c| Band::of(overlaps[c]) == band)
             .collect();
-        mine.shuffle(&mut rng);
+        mine.shuffle(choice_rng);
         chosen.extend(mine.into_iter().take(params.pairs_per_band));
     }
     chosen.sort_unstable();
@@ -227,4 +253,38 @@ fn world_pairs(
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn drawn(params: &SimPairParams) -> Vec<(String, Pose2, f64)> {
+        sim_pairs(None, params)
+            .into_iter()
+            .map(|p| (p.source, p.a_from_b, p.overlap))
+            .collect()
+    }
+
+    #[test]
+    fn with_people_the_pairs_drawn_depend_neither_on_the_crowd_nor_on_the_fusion() {
+        let one = SimPairParams {
+            placements_per_world: 6,
+            pairs_per_band: 2,
+            people: 5,
+            ..SimPairParams::default()
+        };
+        let fused = SimPairParams {
+            fused_scans: 3,
+            ..one.clone()
+        };
+        let crowd = SimPairParams {
+            people: 10,
+            ..one.clone()
+        };
+        let a = drawn(&one);
+        assert!(a.len() >= 10, "{} pairs", a.len());
+        assert_eq!(a, drawn(&fused));
+        assert_eq!(a, drawn(&crowd));
+    }
 }

@@ -2379,16 +2379,16 @@ mod tests {
 
     #[test]
     fn a_pose_with_a_quarter_agreeing_counts_when_the_segments_back_it() {
-        // `bench accuracy --seed 3 --people 5 --verbose` without real maps, pair #56: two
-        // sensors of the bundled office sharing 12 % of their view, five people in each scan.
-        // Only the full rotations find the truth, with support 0.29 (evidence under 0.3) and
-        // walls of both scans on each other (MATCH over 0.5).
+        // `bench accuracy --seed 1 --placements 10 --verbose` without real maps, pair #8: two
+        // sensors of the bundled L corridor sharing 13 % of their view, no people. Only
+        // the full rotations find the truth, with support 0.28 (evidence under 0.3) and walls
+        // of both scans on each other (MATCH 0.87, over 0.5).
         let sim = crate::eval::SimPairParams {
-            people: 5,
-            seed: 3,
+            placements_per_world: 10,
+            seed: 1,
             ..Default::default()
         };
-        let plain = matched_by_default(sim, 56, "office", |p| {
+        let plain = matched_by_default(sim, 8, "l-corridor", |p| {
             p.decision.segment_backed_min_evidence = p.decision.full_rotation_min_evidence
         });
         assert_eq!(plain.status, Status::NoMatch, "{plain:?}");
@@ -2396,16 +2396,16 @@ mod tests {
 
     #[test]
     fn people_in_free_space_do_not_let_a_pose_seeing_next_to_nothing_doubt_a_strong_answer() {
-        // `bench accuracy --seed 1 --people 5 --verbose`, pair #59: two sensors of the bundled
-        // office sharing 47 % of their view, five people in each scan. The answer agrees on
-        // 21.6 m and puts 0.49 m (people) in the other's free space, evidence −2.7 m at 50×; a
-        // clean pose agreeing on 2.4 m made it `ambiguous`.
+        // `bench accuracy --seed 1 --people 5 --verbose`, pair #75: two sensors of the bundled
+        // floor sharing 71 % of their view, five people in each scan. The answer, right to the
+        // millimetre, puts people in the other's free space, so its evidence at 50× is
+        // negative; a clean pose agreeing on less than a match needs made it `ambiguous`.
         let sim = crate::eval::SimPairParams {
             people: 5,
             seed: 1,
             ..Default::default()
         };
-        let plain = matched_by_default(sim, 59, "office", |p| {
+        let plain = matched_by_default(sim, 75, "floor", |p| {
             p.decision.forgiven_doubt_min_agreeing_m = 1e6
         });
         assert_eq!(plain.status, Status::Ambiguous, "{plain:?}");
