@@ -124,19 +124,21 @@ fn fused(c: &Capture) -> anyhow::Result<(String, String)> {
     let scans: Vec<_> = c.scans.iter().map(|s| s.scan.clone()).collect();
     let (scan, report) = fuse_median(&scans).context("fusing the scans")?;
     let text = format!(
-        "# per-beam median of {} scans: {} beams with a return, {} dropped (returned in fewer than half), {} unstable (returns varied too much: people passing)\n{}",
+        "# per-beam median of {} scans: {} beams with a return, {} of them at the farthest surface seen in a quarter of the scans (returns varied: people passing), {} dropped (returned in fewer than half), {} unstable (returns varied, no surface seen that often)\n{}",
         report.scans,
         report.valid_beams,
+        report.background_beams,
         report.dropped_beams,
         report.unstable_beams,
         to_csv_string(&scan)
     );
     let summary = format!(
-        "median of {} scans from {}: {} beams, {} returns, {} dropped, {} unstable",
+        "median of {} scans from {}: {} beams, {} returns ({} at the farthest surface), {} dropped, {} unstable",
         report.scans,
         c.identity.product,
         scan.len(),
         report.valid_beams,
+        report.background_beams,
         report.dropped_beams,
         report.unstable_beams
     );

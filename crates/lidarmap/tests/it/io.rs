@@ -380,7 +380,7 @@ fn rostopic_csv_reads_three_messages() {
     let t = |s: &StampedScan| s.stamp_s.unwrap() - 1_282_836_371.0;
     assert!((t(&scans[0]) - 0.07).abs() < 1e-6 && (t(&scans[2]) - 0.27).abs() < 1e-6);
     // Fused: the median per beam; beam 1 returned in 2 of 3 scans; beam 0's returns (1.0, 1.5,
-    // 1.2 m) vary too much to trust (MAD 0.2 m) and it is dropped.
+    // 1.2 m) vary too much to trust (MAD 0.2 m), no surface was seen twice, and it is dropped.
     let fused = read_scan(&path, &ReadOptions::default()).unwrap();
     assert_eq!(fused.range(0), None);
     assert_eq!(fused.range(1), Some(2.0));
