@@ -200,6 +200,10 @@ pub const COMMENTS: &[(&str, &str)] = &[
     ),
     ("decision.slide_step_m", "Spacing of those starts, and the narrow refinement's first gate [m]."),
     (
+        "decision.slide_across_anisotropy",
+        "Where the answer's position deviation along its least certain direction is under this many times that across it, the slide search starts across that direction too: with the position about as certain along every direction, the least certain one points anywhere, and a truth 0.3 m across it is out of reach [-]. 1 or less: along it only.",
+    ),
+    (
         "decision.scan_reach_m",
         "Where the answer's position is at least twice as uncertain along one direction as across it (a corridor), the evidence is sampled every 2 cm up to this far either side along it and the best sample refined with a 5 cm gate: a true pose's basin there can be too narrow for the slide search [m]. 0: no scan.",
     ),

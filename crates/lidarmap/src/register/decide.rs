@@ -211,6 +211,11 @@ pub struct DecisionParams {
     pub slide_steps: usize,
     /// Spacing of those starts, and the narrow refinement's first gate [m].
     pub slide_step_m: f64,
+    /// Where the answer's position deviation along its least certain direction is under this
+    /// many times that across it, the slide search starts across that direction too: with the
+    /// position about as certain along every direction, the least certain one points anywhere
+    /// [-]. 1 or less: along it only.
+    pub slide_across_anisotropy: f64,
     /// Where the answer's position is at least twice as uncertain along one direction as across
     /// it (a corridor), the evidence is sampled every 2 cm up to this far either side along it
     /// and the best sample refined with a 5 cm gate: a true pose's basin there can be too narrow
@@ -271,6 +276,7 @@ impl Default for DecisionParams {
             alternatives: 3,
             slide_steps: 3,
             slide_step_m: 0.2,
+            slide_across_anisotropy: 2.0,
             scan_reach_m: 0.4,
             rival_reach_m: 3.0,
             corridor_reach_m: 20.0,
@@ -385,6 +391,12 @@ impl DecisionParams {
         check_closed("decision.alternatives", self.alternatives as f64, 0.0, 1e4)?;
         check_closed("decision.slide_steps", self.slide_steps as f64, 0.0, 100.0)?;
         check_range("decision.slide_step_m", self.slide_step_m, 0.0, 10.0)?;
+        check_closed(
+            "decision.slide_across_anisotropy",
+            self.slide_across_anisotropy,
+            0.0,
+            1e3,
+        )?;
         check_closed("decision.scan_reach_m", self.scan_reach_m, 0.0, 10.0)?;
         check_closed("decision.rival_reach_m", self.rival_reach_m, 0.0, 100.0)?;
         check_closed(
@@ -1506,7 +1518,8 @@ fn weak_axis_of(position: nalgebra::Matrix2<f64>) -> Option<(nalgebra::Vector2<f
 }
 
 /// The slide search: narrow refinements started `slide_step_m`, 2·`slide_step_m`, … either
-/// side of `best` along its covariance's major axis, each quick; the one with the most evidence,
+/// side of `best` along its covariance's major axis (and across it, where the position is about
+/// as certain either way: `slide_across_anisotropy`), each quick; the one with the most evidence,
 /// refined in full with the narrow gate, replaces `best` when it has more evidence than `best`.
 ///
 /// Why: the refinement's first gate is wide (0.6 m) so that a hypothesis a cell or a degree off
@@ -1525,8 +1538,14 @@ fn slide(
     if d.slide_steps == 0 {
         return best;
     }
-    let Some((axis, _)) = best.weak_axis() else {
+    let Some((axis, anisotropy)) = best.weak_axis() else {
         return best;
+    };
+    let across = nalgebra::Vector2::new(-axis.y, axis.x);
+    let axes: &[nalgebra::Vector2<f64>] = if anisotropy < d.slide_across_anisotropy {
+        &[axis, across]
+    } else {
+        &[axis]
     };
     let gate = d.slide_step_m.max(params.refine.final_gate_m);
     let narrow_quick = RefineParams {
@@ -1534,11 +1553,16 @@ fn slide(
         max_points: quick.max_points.min(SLIDE_POINTS),
         ..quick.clone()
     };
-    let found = (1..=d.slide_steps)
+    let starts: Vec<(&nalgebra::Vector2<f64>, f64)> = axes
+        .iter()
+        .flat_map(|axis| {
+            (1..=d.slide_steps).flat_map(move |k| [(axis, k as f64), (axis, -(k as f64))])
+        })
+        .collect();
+    let found = starts
         .into_par_iter()
-        .flat_map_iter(|k| [k as f64, -(k as f64)])
-        .map(|k| {
-            let start = best.shifted(&axis, k * d.slide_step_m);
+        .map(|(axis, k)| {
+            let start = best.shifted(axis, k * d.slide_step_m);
             let r = refine(a, b, &start, &narrow_quick);
             // Back where it started from: nothing new to test.
             let (dt, dr) = r.a_from_b.distance_to(&best.a_from_b);

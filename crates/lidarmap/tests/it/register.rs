@@ -426,3 +426,44 @@ fn a_real_hall_pair_pinned_only_by_small_bumps_is_ambiguous() {
     let (dt, _) = plain.a_from_b.unwrap().distance_to(&truth);
     assert!(dt > 0.3, "a wrong match without the scan: {dt:.3} m off");
 }
+
+/// B's true pose in A's frame, from the first comment line of an exported pair's `a.csv`.
+fn exported_truth(path: &std::path::Path) -> Pose2 {
+    let text = std::fs::read_to_string(path).unwrap();
+    let line = text.lines().next().unwrap();
+    let value = |key: &str| -> f64 {
+        let rest = &line[line.find(key).unwrap() + key.len()..];
+        rest.split_whitespace().next().unwrap().parse().unwrap()
+    };
+    Pose2::new(value("x = "), value("y = "), value("theta = ").to_radians())
+}
+
+#[test]
+fn the_slide_search_also_runs_across_a_position_as_certain_every_way() {
+    // A fused pair of the Yujin R&D office at 15 % overlap (tests/data/yujin-office-fused).
+    // The refinement settles 0.33 m from the truth with a position about as certain along
+    // every direction (1σ 3.4 and 3.0 mm), its major axis at 63° from the way to the truth.
+    let dir = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/yujin-office-fused"
+    ));
+    let read = |name: &str| {
+        lidarmap::io::read_scan(&dir.join(name), &lidarmap::io::ReadOptions::default()).unwrap()
+    };
+    let (a, b) = (read("a.csv"), read("b.csv"));
+    let truth = exported_truth(&dir.join("a.csv"));
+    let with = |params: &RegisterParams| {
+        let pa = prepare(&a, &Mount::LEVEL, params);
+        let pb = prepare(&b, &Mount::LEVEL, params);
+        register(&pa, &pb, params).unwrap()
+    };
+    let found = with(&RegisterParams::default());
+    assert_eq!(found.status, Status::Matched, "{found:?}");
+    let (dt, dr) = found.a_from_b.unwrap().distance_to(&truth);
+    assert!(dt < 0.05 && dr.to_degrees() < 0.5, "{dt} m, {dr} rad");
+    let mut along_only = RegisterParams::default();
+    along_only.decision.slide_across_anisotropy = 1.0;
+    let off = with(&along_only);
+    let (dt, _) = off.a_from_b.unwrap().distance_to(&truth);
+    assert!(dt > 0.3, "{off:?}");
+}
