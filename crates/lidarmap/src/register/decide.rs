@@ -1172,19 +1172,14 @@ fn conclude(
         .iter()
         .filter(|r| d.distinct(&r.a_from_b, &best.a_from_b))
         .collect();
-    let forgiven = std::cell::OnceCell::new();
-    let forgiven_evidence = || {
-        *forgiven.get_or_init(|| {
-            let check = forgive_passers_by(a, b, &best.a_from_b, params, strict);
-            evidence_m(&check, d.doubt_contradiction_weight)
-        })
-    };
+    let forgiven = ForgivenAnswer::new(a, b, &best, params, strict);
+    let forgiven_evidence = || evidence_m(forgiven.check(), d.doubt_contradiction_weight);
     // Level sensors only: the one tilted pair of seeds 1–5 it changed became a false match (a
     // room's 90° twin, its 0.73 m in free space short groups).
     let forgives = d.passer_by_m > 0.0 && level(a, b);
     let rival = others.iter().any(|r| {
         r.rivals(&best, d) && !(forgives && r.weak_rival_forgiven(&best, d, forgiven_evidence))
-    }) || rivals_but_for_passers_by(a, b, &best, &others, params, strict);
+    }) || rivals_but_for_passers_by(a, b, &best, &others, &forgiven, params);
     // Two sensors that each sit behind a surface the other measured are in different spaces
     // unless much of what they saw agrees: back-to-back placements on either side of a wall, or
     // rooms alike, explain a little agreement too easily.
@@ -1271,8 +1266,8 @@ fn rivals_but_for_passers_by(
     b: &PreparedScan,
     best: &Refined,
     others: &[&Refined],
+    forgiven_best: &ForgivenAnswer,
     params: &RegisterParams,
-    strict: Strictness,
 ) -> bool {
     let d = &params.decision;
     if d.passer_by_m <= 0.0 {
@@ -1292,16 +1287,16 @@ fn rivals_but_for_passers_by(
     if near.peek().is_none() {
         return false;
     }
-    // The passers-by judged at the answer alone: every small object it does not confirm.
-    let passers_by = answers_passers_by(a, b, &best.a_from_b, params, strict);
-    let forgiving = strict.forgiving(&passers_by);
-    let forgiven = |r: &Refined| Refined {
-        check: check_consistency(a, b, &r.a_from_b, &params.consistency, forgiving),
-        ..*r
+    let forgiving = forgiven_best.forgiving();
+    let best = Refined {
+        check: *forgiven_best.check(),
+        ..*best
     };
-    let best = forgiven(best);
     near.any(|r| {
-        let r = forgiven(r);
+        let r = Refined {
+            check: check_consistency(a, b, &r.a_from_b, &params.consistency, forgiving),
+            ..**r
+        };
         r.check.violating_m() <= best.check.violating_m() + PASSER_BY_SLACK_M
             && r.check.agreeing_m() >= d.min_agreeing_m
             && r.check.support() >= d.min_support
@@ -1309,42 +1304,68 @@ fn rivals_but_for_passers_by(
     })
 }
 
-/// The passers-by at `answer` alone: every small object (a group no longer than
-/// `decision.passer_by_m` end to end) in the other's free space that the other scan does not
-/// confirm there.
-fn answers_passers_by(
-    a: &PreparedScan,
-    b: &PreparedScan,
-    answer: &Pose2,
-    params: &RegisterParams,
-    strict: Strictness,
-) -> PassersBy {
-    PassersBy::new(
-        a,
-        b,
-        std::slice::from_ref(answer),
-        &params.consistency,
-        strict,
-        params.decision.passer_by_m,
-    )
+/// The answer judged with its own passers-by forgiven (every small object, a group no longer
+/// than `decision.passer_by_m` end to end, in the other's free space that the other scan does
+/// not confirm at the answer), worked out once, when first needed: the forgiving of weak rivals
+/// and the rivals but for passers-by both judge against it.
+struct ForgivenAnswer<'s> {
+    a: &'s PreparedScan,
+    b: &'s PreparedScan,
+    answer: Pose2,
+    params: &'s RegisterParams,
+    strict: Strictness<'s>,
+    /// The passers-by, and the answer's consistency with them forgiven.
+    judged: std::cell::OnceCell<(PassersBy, Consistency)>,
 }
 
-/// The consistency of `answer` with its own passers-by forgiven.
-fn forgive_passers_by(
-    a: &PreparedScan,
-    b: &PreparedScan,
-    answer: &Pose2,
-    params: &RegisterParams,
-    strict: Strictness,
-) -> Consistency {
-    let passers_by = answers_passers_by(a, b, answer, params, strict);
-    check_consistency(
-        a,
-        b,
-        answer,
-        &params.consistency,
-        strict.forgiving(&passers_by),
-    )
+impl<'s> ForgivenAnswer<'s> {
+    fn new(
+        a: &'s PreparedScan,
+        b: &'s PreparedScan,
+        answer: &Refined,
+        params: &'s RegisterParams,
+        strict: Strictness<'s>,
+    ) -> Self {
+        Self {
+            a,
+            b,
+            answer: answer.a_from_b,
+            params,
+            strict,
+            judged: std::cell::OnceCell::new(),
+        }
+    }
+
+    fn judged(&self) -> &(PassersBy, Consistency) {
+        self.judged.get_or_init(|| {
+            let passers_by = PassersBy::new(
+                self.a,
+                self.b,
+                std::slice::from_ref(&self.answer),
+                &self.params.consistency,
+                self.strict,
+                self.params.decision.passer_by_m,
+            );
+            let check = check_consistency(
+                self.a,
+                self.b,
+                &self.answer,
+                &self.params.consistency,
+                self.strict.forgiving(&passers_by),
+            );
+            (passers_by, check)
+        })
+    }
+
+    /// The strictness that forgives the answer's passers-by, for judging other poses.
+    fn forgiving(&self) -> Strictness<'_> {
+        self.strict.forgiving(&self.judged().0)
+    }
+
+    /// The answer's consistency with its passers-by forgiven.
+    fn check(&self) -> &Consistency {
+        &self.judged().1
+    }
 }
 
 /// Surface in the other's free space, beyond the answer's, that a candidate rivalling it but for
@@ -1425,8 +1446,8 @@ impl Refined {
     /// ratio once `best`'s passers-by are forgiven (`forgiven_evidence`: `best`'s evidence at that
     /// weight then), `best` agreeing on at least `forgiven_doubt_min_agreeing_m`: see that
     /// parameter. Only the weak: a twin that agrees on as much as a match needs doubts an answer
-    /// whatever the answer's contradictions are (the office pair of the test below, whose 180°
-    /// twin puts 0.79 m of small objects in free space).
+    /// whatever the answer's contradictions are (a seed-1 office pair with people, in the
+    /// eighteenth session's draw, whose 180° twin put 0.79 m of small objects in free space).
     fn weak_rival_forgiven(
         &self,
         best: &Refined,

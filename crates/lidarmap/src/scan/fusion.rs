@@ -11,10 +11,10 @@
 //! an edge flipping between the near and the far surface. The range noise alone gives a MAD of
 //! about 0.67 σ (7–12 mm for a UTM-30LX-EW), far under the threshold. Such a beam keeps the
 //! farthest surface it saw in at least a quarter of the scans ([`BACKGROUND_MIN_SHARE`]), and in
-//! two at least: the returns within the same tolerance of each other, farthest first. People and things moved about
-//! only ever shorten a beam, so the farthest surface seen often is the building behind them, and
-//! the free space in front of it is what tells a sensor's pose from a twin's. A beam with no such
-//! surface is "no return".
+//! two at least: the returns within the same tolerance of each other, farthest first. People
+//! and things moved about only ever shorten a beam, so the farthest surface seen often is the
+//! building behind them, and the free space in front of it is what tells a sensor's pose from a
+//! twin's. A beam with no such surface is "no return".
 //!
 //! Complexity: O(N·B) for N scans of B beams (two selections per beam), plus a sort of the N
 //! returns of each varying beam.

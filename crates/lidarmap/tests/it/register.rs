@@ -32,10 +32,14 @@ fn scan(world: &World, world_from_sensor: &Pose2, seed: u64) -> Scan {
 }
 
 fn run(a: &Scan, b: &Scan) -> Registration {
-    let params = RegisterParams::default();
-    let pa: PreparedScan = prepare(a, &Mount::LEVEL, &params);
-    let pb = prepare(b, &Mount::LEVEL, &params);
-    register(&pa, &pb, &params).expect("default parameters are valid")
+    run_with(a, b, &RegisterParams::default())
+}
+
+/// Two level scans prepared and registered with `params`.
+fn run_with(a: &Scan, b: &Scan, params: &RegisterParams) -> Registration {
+    let pa: PreparedScan = prepare(a, &Mount::LEVEL, params);
+    let pb = prepare(b, &Mount::LEVEL, params);
+    register(&pa, &pb, params).expect("valid parameters")
 }
 
 fn assert_recovers(kind: WorldKind, i: usize, j: usize, seed: u64) {
@@ -308,9 +312,7 @@ fn carmen_pair(
     let scans = lidarmap::io::read_carmen(&path, &lidarmap::io::ReadOptions::default())
         .expect("the log reads");
     let (a, b) = (&scans[i], &scans[j]);
-    let pa = prepare(&a.scan, &Mount::LEVEL, params);
-    let pb = prepare(&b.scan, &Mount::LEVEL, params);
-    let found = register(&pa, &pb, params).expect("valid parameters");
+    let found = run_with(&a.scan, &b.scan, params);
     Some((found, a.world_from_laser.inverse() * b.world_from_laser))
 }
 
@@ -427,17 +429,6 @@ fn a_real_hall_pair_pinned_only_by_small_bumps_is_ambiguous() {
     assert!(dt > 0.3, "a wrong match without the scan: {dt:.3} m off");
 }
 
-/// B's true pose in A's frame, from the first comment line of an exported pair's `a.csv`.
-fn exported_truth(path: &std::path::Path) -> Pose2 {
-    let text = std::fs::read_to_string(path).unwrap();
-    let line = text.lines().next().unwrap();
-    let value = |key: &str| -> f64 {
-        let rest = &line[line.find(key).unwrap() + key.len()..];
-        rest.split_whitespace().next().unwrap().parse().unwrap()
-    };
-    Pose2::new(value("x = "), value("y = "), value("theta = ").to_radians())
-}
-
 #[test]
 fn the_slide_search_also_runs_across_a_position_as_certain_every_way() {
     // A fused pair of the Yujin R&D office at 15 % overlap (tests/data/yujin-office-fused).
@@ -451,19 +442,19 @@ fn the_slide_search_also_runs_across_a_position_as_certain_every_way() {
         lidarmap::io::read_scan(&dir.join(name), &lidarmap::io::ReadOptions::default()).unwrap()
     };
     let (a, b) = (read("a.csv"), read("b.csv"));
-    let truth = exported_truth(&dir.join("a.csv"));
-    let with = |params: &RegisterParams| {
-        let pa = prepare(&a, &Mount::LEVEL, params);
-        let pb = prepare(&b, &Mount::LEVEL, params);
-        register(&pa, &pb, params).unwrap()
-    };
-    let found = with(&RegisterParams::default());
+    // B's true pose in A's frame, as the first comment line of a.csv gives it.
+    let truth = Pose2::new(
+        0.509188621754177,
+        -7.616648801533432,
+        32.612168064308655f64.to_radians(),
+    );
+    let found = run(&a, &b);
     assert_eq!(found.status, Status::Matched, "{found:?}");
     let (dt, dr) = found.a_from_b.unwrap().distance_to(&truth);
     assert!(dt < 0.05 && dr.to_degrees() < 0.5, "{dt} m, {dr} rad");
     let mut along_only = RegisterParams::default();
     along_only.decision.slide_across_anisotropy = 1.0;
-    let off = with(&along_only);
+    let off = run_with(&a, &b, &along_only);
     let (dt, _) = off.a_from_b.unwrap().distance_to(&truth);
     assert!(dt > 0.3, "{off:?}");
 }
