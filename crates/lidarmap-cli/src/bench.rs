@@ -1,7 +1,7 @@
 //! `lidarmap bench accuracy | carmen | map`: the accuracy reports, tables by overlap band, and the
 //! map-building benchmark, a table by site.
 
-use crate::common::{init_threads, load_params, parse_pose_error};
+use crate::common::{init_threads, load_params, out, outln, parse_pose_error};
 use anyhow::bail;
 use anyhow::Context;
 use lidarmap::eval::{
@@ -247,7 +247,7 @@ fn map_report(args: MapArgs) -> anyhow::Result<()> {
         );
         outcomes.push(outcome);
     }
-    println!(
+    outln!(
         "## Map building ({}seed {}, {} threads; real maps: {})
 ",
         if site_params.tilted { "tilted, " } else { "" },
@@ -256,8 +256,8 @@ fn map_report(args: MapArgs) -> anyhow::Result<()> {
         data.as_deref()
             .map_or("absent".to_string(), |d| d.display().to_string())
     );
-    print!("{}", map_sites_markdown(&outcomes));
-    println!(
+    out!("{}", map_sites_markdown(&outcomes));
+    outln!(
         "\nErrors: of the placed sensors other than the reference, against the truth. `off`: \
          placed more than {PLACED_TOL_M} m or {PLACED_TOL_DEG}° off. Time: build_map (every \
          pair registered, vote, loop check, optimisation, free-space check), not the simulation."
@@ -339,28 +339,29 @@ fn report(
     let outcomes: Vec<Outcome> = counted.iter().map(|&i| all[i].clone()).collect();
     let table = AccuracyTable::new(&outcomes, tolerances);
     match common.near_error {
-        Some((m, deg)) => println!(
+        Some((m, deg)) => outln!(
             "## {title}, each from a guess {m} m and {deg}° off, searched within {} m and {}°\n",
-            common.near_radius, common.near_turn
+            common.near_radius,
+            common.near_turn
         ),
-        None => println!("## {title}\n"),
+        None => outln!("## {title}\n"),
     }
-    println!(
+    outln!(
         "{} pairs from {} sources, {}, {} threads, {elapsed_s:.1} s\n",
         outcomes.len(),
         sources(&outcomes).len() + usize::from(!designed.is_empty()),
         seeds_label(&common.seed),
         rayon::current_num_threads(),
     );
-    print!("{}", table.to_markdown());
-    println!();
+    out!("{}", table.to_markdown());
+    outln!();
     if !designed.is_empty() {
         let count = |s: Status| designed.iter().filter(|&&i| all[i].status == s).count();
         let wrong = designed
             .iter()
             .filter(|&&i| is_false_match(&all[i], &tolerances))
             .count();
-        println!(
+        outln!(
             "Periodic corridor (ambiguous by design, not in the table): {} pairs: {} ambiguous, {} no_match, {} matched ({} of them false).\n",
             designed.len(),
             count(Status::Ambiguous),
@@ -369,8 +370,8 @@ fn report(
             wrong
         );
     }
-    println!("| source | pairs | matched | false matched |");
-    println!("|---|---:|---:|---:|");
+    outln!("| source | pairs | matched | false matched |");
+    outln!("|---|---:|---:|---:|");
     for s in sources(&outcomes) {
         let mine: Vec<&Outcome> = outcomes.iter().filter(|o| o.source == s).collect();
         let matched = mine.iter().filter(|o| o.status == Status::Matched).count();
@@ -378,12 +379,12 @@ fn report(
             .iter()
             .filter(|o| is_false_match(o, &tolerances))
             .count();
-        println!("| {s} | {} | {matched} | {wrong} |", mine.len());
+        outln!("| {s} | {} | {matched} | {wrong} |", mine.len());
     }
     if common.verbose {
-        println!();
-        println!("| # | source | overlap | status | error m | error ° | score | truth score | implied overlap | doubt |");
-        println!("|---:|---|---:|---|---:|---:|---:|---:|---:|---|");
+        outln!();
+        outln!("| # | source | overlap | status | error m | error ° | score | truth score | implied overlap | doubt |");
+        outln!("|---:|---|---:|---|---:|---:|---:|---:|---:|---|");
         for &i in counted.iter().chain(&designed) {
             let o = &all[i];
             let (dt, dr) = o.error.unwrap_or((f64::NAN, f64::NAN));
@@ -392,7 +393,7 @@ fn report(
             } else {
                 ""
             };
-            println!(
+            outln!(
                 "| {i} | {} | {:.2} | {}{flag} | {dt:.3} | {:.2} | {:.3} | {:.3} | {:.3} | {:?} |",
                 o.source,
                 o.overlap,

@@ -5,6 +5,7 @@
 //! the laser stops, and ends the command with an error. The output is written atomically once
 //! every scan has arrived: on any error nothing is written.
 
+use crate::common::outln;
 use anyhow::{anyhow, Context};
 use indicatif::{ProgressBar, ProgressStyle};
 use lidarmap::capture::{capture, Acquire, Capture, CaptureParams, SensorUrl};
@@ -87,7 +88,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let header = header(&url, &params, &captured);
     write_atomic(&args.output, format!("{header}{text}").as_bytes())
         .with_context(|| format!("writing {}", args.output.display()))?;
-    println!("{}: {summary}", args.output.display());
+    outln!("{}: {summary}", args.output.display());
     Ok(())
 }
 

@@ -99,3 +99,49 @@ pub fn parse_pose_error(s: &str) -> Result<(f64, f64), String> {
         )),
     }
 }
+
+/// A write to stdout that failed: the reader went away (`lidarmap … | head`) or stdout is
+/// unusable. `main` ends the command quietly when the reader went away, as `cat` would, rather
+/// than with the panic of `print!`.
+#[derive(Debug)]
+pub struct StdoutFailed(pub std::io::Error);
+
+impl std::fmt::Display for StdoutFailed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "writing to stdout: {}", self.0)
+    }
+}
+
+impl std::error::Error for StdoutFailed {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.0)
+    }
+}
+
+impl StdoutFailed {
+    /// True when `e` is a write to stdout whose reader went away.
+    pub fn reader_gone(e: &anyhow::Error) -> bool {
+        e.downcast_ref::<StdoutFailed>()
+            .is_some_and(|s| s.0.kind() == std::io::ErrorKind::BrokenPipe)
+    }
+}
+
+/// `print!` that returns [`StdoutFailed`] from the calling function (`?`) instead of panicking.
+macro_rules! out {
+    ($($arg:tt)*) => {
+        std::io::Write::write_fmt(&mut std::io::stdout().lock(), format_args!($($arg)*))
+            .map_err($crate::common::StdoutFailed)?
+    };
+}
+
+/// `println!` that returns [`StdoutFailed`] from the calling function (`?`) instead of panicking.
+macro_rules! outln {
+    () => {
+        $crate::common::out!("\n")
+    };
+    ($($arg:tt)*) => {
+        $crate::common::out!("{}\n", format_args!($($arg)*))
+    };
+}
+
+pub(crate) use {out, outln};

@@ -1,5 +1,6 @@
 //! `lidarmap config`: print the default configuration, or check a configuration file.
 
+use crate::common::{out, outln};
 use anyhow::Context;
 use clap::ArgGroup;
 use std::path::PathBuf;
@@ -20,9 +21,9 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(path) = args.check {
         lidarmap::config::load_config(&path).context("checking the configuration")?;
-        println!("ok");
+        outln!("ok");
     } else {
-        print!("{}", lidarmap::config::defaults_toml());
+        out!("{}", lidarmap::config::defaults_toml());
     }
     Ok(())
 }

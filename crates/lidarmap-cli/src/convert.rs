@@ -5,7 +5,7 @@
 //! `register` reads from the file), `--window START:END` only the scans of a time window (fused
 //! with `--all-fused`).
 
-use crate::common::{parse_window, read_options};
+use crate::common::{outln, parse_window, read_options};
 use anyhow::Context;
 use lidarmap::io::{
     read_scan, read_scans, to_csv_string, write_atomic, write_atomic_with, write_csv_scans,
@@ -51,7 +51,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let s = if scans.len() == 1 { "" } else { "s" };
         format!("{} scan{s}", scans.len())
     };
-    println!(
+    outln!(
         "{} → {}: {what}",
         args.input.display(),
         args.output.display()

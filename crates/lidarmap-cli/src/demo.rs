@@ -5,7 +5,7 @@
 //! output folder (so `lidarmap map OUT/site.toml` reruns it), builds the map, writes every output
 //! and prints each sensor's estimated pose next to its error against the truth.
 
-use crate::common::{init_threads, parse_pose_error};
+use crate::common::{init_threads, out, outln, parse_pose_error};
 use crate::map::{summary, with_progress, written, RunArgs};
 use anyhow::Context;
 use lidarmap::io::{to_csv_string, write_atomic};
@@ -124,7 +124,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     write_outputs(out, &result, &site.params)
         .with_context(|| format!("writing {}", out.display()))?;
     let errors = placement_errors(&result.map, result.reference, &sim.world_from_sensor);
-    println!(
+    outln!(
         "lidarmap demo: world {}, {} sensors{}{}{}, seed {}",
         args.world,
         scenario.sensors.len(),
@@ -139,17 +139,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )),
         args.seed
     );
-    print!("{}", summary(&result, time_s, Some(&errors)));
+    out!("{}", summary(&result, time_s, Some(&errors)));
     let placed: Vec<(f64, f64)> = errors.iter().flatten().copied().collect();
     if let Some(worst) = placed.iter().map(|e| e.0).reduce(f64::max) {
         let worst_deg = placed.iter().map(|e| e.1).fold(0.0, f64::max).to_degrees();
-        println!(
+        outln!(
             "error against the truth: worst {:.3} m, {:.2}° over {} placed sensors",
             worst,
             worst_deg,
             placed.len()
         );
     }
-    print!("{}", written(out));
+    out!("{}", written(out));
     Ok(())
 }

@@ -2,6 +2,7 @@
 //! scans of a bundled world, to try `lidarmap capture` without hardware. It runs until Ctrl-C
 //! (or for `--seconds`), and listens on 127.0.0.1 only.
 
+use crate::common::outln;
 use anyhow::{anyhow, Context};
 use lidarmap::capture::emulator::{Emulator, EmulatorConfig};
 use lidarmap::sim::WorldKind;
@@ -46,7 +47,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let _ = tx.send(());
     })
     .context("installing the Ctrl-C handler")?;
-    println!(
+    outln!(
         "{}: SCIP 2.0 emulator of a UTM-30LX-EW ({}, sensor {}, {} frames, {} people); Ctrl-C stops it",
         emulator.url(),
         args.world,
@@ -54,7 +55,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.frames,
         args.people
     );
-    std::io::stdout().flush().context("writing to stdout")?;
+    std::io::stdout()
+        .flush()
+        .map_err(crate::common::StdoutFailed)?;
     match args.seconds {
         Some(s) if s.is_finite() && s >= 0.0 => {
             let _ = rx.recv_timeout(Duration::from_secs_f64(s.min(1e6)));

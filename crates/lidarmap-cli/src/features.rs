@@ -1,6 +1,6 @@
 //! `lidarmap features SCAN -o out.svg`: one scan's groups, segments and edge points as SVG.
 
-use crate::common::{load_params, parse_window, read_options};
+use crate::common::{load_params, outln, parse_window, read_options};
 use anyhow::Context;
 use lidarmap::features::extract_features;
 use lidarmap::io::{read_scan, write_atomic, ScanSelect};
@@ -47,7 +47,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let svg = features_svg(&view, &features, &title);
     write_atomic(&args.output, svg.as_bytes()).context("writing the SVG")?;
-    println!(
+    outln!(
         "{} groups, {} segments, {} edge points → {}",
         features.groups.len(),
         features.segments.len(),

@@ -3,6 +3,7 @@
 //! of view, angle increment, range limits, rate and time span; for a scan file the same for its
 //! scans.
 
+use crate::common::out;
 use anyhow::Context;
 use lidarmap::io::{
     list_topics, open_rosbag2, read_scans, ReadOptions, Rosbag2, Rosbag2Compression, ScanFormat,
@@ -55,7 +56,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             out += &format!("{}\n  {}\n", count(scans.len(), "scan"), summary(&scans));
         }
     }
-    print!("{out}");
+    out!("{out}");
     Ok(())
 }
 

@@ -74,6 +74,8 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // `lidarmap … | head`: the reader has what it wanted.
+        Err(e) if common::StdoutFailed::reader_gone(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("lidarmap: {}", common::one_line(&e));
             ExitCode::from(EXIT_BAD_INPUT)

@@ -1,6 +1,6 @@
 //! `lidarmap map site.toml -o out/`: every sensor of a site placed in one frame, and the outputs.
 
-use crate::common::init_threads;
+use crate::common::{init_threads, out};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use lidarmap::map::{build_map, load_site, write_outputs, MapResult, PairUse, OUTPUT_FILES};
@@ -47,8 +47,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let time_s = started.elapsed().as_secs_f64();
     write_outputs(&run.output, &result, &site.params)
         .with_context(|| format!("writing {}", run.output.display()))?;
-    print!("{}", summary(&result, time_s, None));
-    print!("{}", written(&run.output));
+    out!("{}", summary(&result, time_s, None));
+    out!("{}", written(&run.output));
     Ok(())
 }
 

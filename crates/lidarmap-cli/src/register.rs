@@ -1,6 +1,8 @@
 //! `lidarmap register A B`: sensor B's pose in sensor A's frame, as a summary or one JSON object.
 
-use crate::common::{init_threads, load_params, parse_numbers, parse_window, read_options};
+use crate::common::{
+    init_threads, load_params, out, outln, parse_numbers, parse_window, read_options,
+};
 use anyhow::Context;
 use lidarmap::geometry::Pose2;
 use lidarmap::io::{read_scan, write_atomic, ReadOptions, ScanSelect};
@@ -128,19 +130,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.json {
         let json = serde_json::to_string(&JsonResult::new(&result, time_ms))
             .context("writing the result as JSON")?;
-        println!("{json}");
+        outln!("{json}");
     } else {
         if let Some(g) = &region {
-            println!(
+            outln!(
                 "searched:  within {} m and {}° of {}",
                 g.radius_m,
                 g.turn_deg,
                 fmt_pose(&g.around)
             );
         }
-        print!("{}", summary(&result, time_ms));
+        out!("{}", summary(&result, time_ms));
         if let Some(path) = &args.svg {
-            println!("picture:   {}", path.display());
+            outln!("picture:   {}", path.display());
         }
     }
     Ok(())

@@ -1,5 +1,6 @@
 //! `lidarmap simulate`: a scan of a bundled world from one of its wall-mounted sensors, as CSV.
 
+use crate::common::outln;
 use anyhow::Context;
 use lidarmap::io::{to_csv_string, write_atomic};
 use lidarmap::sim::{simulate_scan, People, SensorModel, WorldKind};
@@ -63,7 +64,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     text.push_str(&to_csv_string(&scan));
     write_atomic(&args.output, text.as_bytes())
         .with_context(|| format!("writing {}", args.output.display()))?;
-    println!(
+    outln!(
         "{}: {} beams, {} returns, sensor {name} of {}",
         args.output.display(),
         scan.len(),

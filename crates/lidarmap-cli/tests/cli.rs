@@ -514,6 +514,30 @@ fn usage_errors_exit_2() {
     assert_eq!(o.status.code(), Some(2));
 }
 
+/// `lidarmap … | head`: a reader that went away ends the command quietly, with status 0, as it
+/// would `cat`; stdout here is a pipe whose reader is gone before the process starts, so its
+/// first write fails.
+#[test]
+fn a_closed_stdout_ends_the_command_quietly() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b, _) = room_pair(dir.path());
+    for args in [
+        vec!["config", "--defaults"],
+        vec!["register", path_str(&a), path_str(&b)],
+        vec!["register", path_str(&a), path_str(&b), "--json"],
+    ] {
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let o = Command::new(env!("CARGO_BIN_EXE_lidarmap"))
+            .args(&args)
+            .stdout(writer)
+            .output()
+            .expect("the lidarmap binary runs");
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+        assert!(o.stderr.is_empty(), "{args:?}: {}", stderr(&o));
+    }
+}
+
 /// An emulated UTM-30LX-EW (room, sensor 0, two walking people) serving 2 ms scans.
 fn scip_emulator(
     faults: lidarmap::capture::emulator::Faults,
