@@ -355,6 +355,13 @@ fn report(
     );
     out!("{}", table.to_markdown());
     outln!();
+    outln!(
+        "Where the truth itself puts more of one scan in the other's free space than an answer may \
+         (a scene changed between the scans, a person in one) or shares too little, no answer \
+         of the method's can be it:\n"
+    );
+    out!("{}", table.truth_markdown());
+    outln!();
     if !designed.is_empty() {
         let count = |s: Status| designed.iter().filter(|&&i| all[i].status == s).count();
         let wrong = designed
@@ -383,8 +390,8 @@ fn report(
     }
     if common.verbose {
         outln!();
-        outln!("| # | source | overlap | status | error m | error ° | score | truth score | implied overlap | doubt |");
-        outln!("|---:|---|---:|---|---:|---:|---:|---:|---:|---|");
+        outln!("| # | source | overlap | status | error m | error ° | score | truth score | truth violations | implied overlap | doubt |");
+        outln!("|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---|");
         for &i in counted.iter().chain(&designed) {
             let o = &all[i];
             let (dt, dr) = o.error.unwrap_or((f64::NAN, f64::NAN));
@@ -394,13 +401,14 @@ fn report(
                 ""
             };
             outln!(
-                "| {i} | {} | {:.2} | {}{flag} | {dt:.3} | {:.2} | {:.3} | {:.3} | {:.3} | {:?} |",
+                "| {i} | {} | {:.2} | {}{flag} | {dt:.3} | {:.2} | {:.3} | {:.3} | {:.3} | {:.3} | {:?} |",
                 o.source,
                 o.overlap,
                 o.status,
                 dr.to_degrees(),
                 o.score,
                 o.truth_score,
+                o.truth_violation,
                 o.implied_overlap,
                 o.doubt
             );

@@ -73,6 +73,14 @@ pub struct Outcome {
     pub implied_overlap: f64,
     /// The support of the truth, by the same test.
     pub truth_score: f64,
+    /// The share of the worse direction's visible surface in the other's free space at the
+    /// truth (the strict test's violation ratio).
+    pub truth_violation: f64,
+    /// True when the truth passes the test `register` asks of an answer
+    /// ([`RegisterParams::accepts`]): where it fails (a scene that changed between the scans, a
+    /// person in one, too little in common), a method that rejects poses contradicting free
+    /// space cannot find it.
+    pub truth_consistent: bool,
     /// Why the result is not `matched`.
     pub doubt: Option<crate::register::Doubt>,
 }
@@ -130,7 +138,7 @@ pub fn evaluate(pair: &EvalPair, params: &RegisterParams, near: Option<&Region>)
         ),
         Err(_) => (Status::NoMatch, None, 0.0, 0.0, None),
     };
-    let truth_score = consistency_at(&pa, &pb, &pair.a_from_b, params).support();
+    let truth = consistency_at(&pa, &pb, &pair.a_from_b, params);
     let icp = refine(&pa, &pb, &Pose2::IDENTITY, &baseline_icp_params());
     Outcome {
         source: pair.source.clone(),
@@ -141,7 +149,9 @@ pub fn evaluate(pair: &EvalPair, params: &RegisterParams, near: Option<&Region>)
         icp_error: icp.a_from_b.distance_to(&pair.a_from_b),
         score,
         implied_overlap,
-        truth_score,
+        truth_score: truth.support(),
+        truth_violation: truth.violation_ratio(),
+        truth_consistent: params.accepts(&truth),
         doubt,
     }
 }
@@ -149,6 +159,44 @@ pub fn evaluate(pair: &EvalPair, params: &RegisterParams, near: Option<&Region>)
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::Point;
+    use crate::sim::{simulate_scan, SensorModel, WorldKind};
+
+    /// The room's west and east sensors, B's scan taken with `moved_in` standing in the room
+    /// (a cabinet A never saw), and its outcome.
+    fn room_pair_outcome(moved_in: Option<(Point, Point)>) -> Outcome {
+        let scenario = WorldKind::Room.scenario();
+        let (world_from_a, world_from_b) = (scenario.sensors[0].1, scenario.sensors[2].1);
+        let mut changed = scenario.world.clone();
+        if let Some((min, max)) = moved_in {
+            changed.add_rectangle(min, max);
+        }
+        let model = SensorModel::utm30lx();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let pair = EvalPair {
+            source: "room".into(),
+            a: simulate_scan(&scenario.world, &world_from_a, &model, &[], &mut rng),
+            b: simulate_scan(&changed, &world_from_b, &model, &[], &mut rng),
+            mounts: (Mount::LEVEL, Mount::LEVEL),
+            a_from_b: world_from_a.inverse() * world_from_b,
+            overlap: 0.5,
+        };
+        evaluate(&pair, &RegisterParams::default(), None)
+    }
+
+    #[test]
+    fn the_truth_fails_the_free_space_test_where_the_scene_changed_between_the_scans() {
+        let same = room_pair_outcome(None);
+        assert!(same.truth_consistent, "{same:?}");
+        assert!(same.truth_violation < 0.01, "{same:?}");
+        let cabinet = Some((Point::new(4.0, 2.5), Point::new(6.0, 4.5)));
+        let changed = room_pair_outcome(cabinet);
+        let max = RegisterParams::default().consistency.max_violation_ratio;
+        assert!(!changed.truth_consistent, "{changed:?}");
+        assert!(changed.truth_violation > max, "{changed:?}");
+        // Not for want of overlap: most of both scans still agrees at the truth.
+        assert!(changed.truth_score > 0.5, "{changed:?}");
+    }
 
     #[test]
     fn a_guess_is_exactly_as_far_off_as_asked_and_the_same_each_time() {

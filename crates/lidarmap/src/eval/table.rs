@@ -111,6 +111,11 @@ pub struct Row {
     pub median_ms: f64,
     /// ICP from identity within the correct tolerance.
     pub icp_correct: usize,
+    /// Pairs whose truth passes the test `register` asks of an answer
+    /// ([`Outcome::truth_consistent`]).
+    pub truth_consistent: usize,
+    /// Of those, `matched` within the correct tolerance.
+    pub correct_where_consistent: usize,
 }
 
 /// Outcomes binned by overlap.
@@ -138,6 +143,10 @@ impl AccuracyTable {
                     ..Row::default()
                 };
                 for o in &mine {
+                    if o.truth_consistent {
+                        row.truth_consistent += 1;
+                        row.correct_where_consistent += usize::from(t.correct(o));
+                    }
                     match o.status {
                         Status::Matched => {
                             row.matched += 1;
@@ -210,6 +219,35 @@ impl AccuracyTable {
         }
         s
     }
+
+    /// What the free-space test allows, in Markdown: per band with overlap, the share of pairs
+    /// whose truth passes the test `register` asks of an answer, and the correct rate among
+    /// those and among the rest. Where the truth fails it, the method cannot find it: the
+    /// first rate is about the most the method can reach, the second says how much of that it
+    /// does.
+    pub fn truth_markdown(&self) -> String {
+        let pct = |n: usize, d: usize| {
+            if d == 0 {
+                "—".to_string()
+            } else {
+                format!("{:.1} %", 100.0 * n as f64 / d as f64)
+            }
+        };
+        let mut s = String::from(
+            "| overlap | truth passes the free-space test | correct where it passes | correct where it fails |\n|---|---:|---:|---:|\n",
+        );
+        for (band, r) in self.rows.iter().filter(|(band, _)| *band != Band::None) {
+            let failing = r.pairs - r.truth_consistent;
+            s.push_str(&format!(
+                "| {} | {} | {} | {} |\n",
+                band.label(),
+                pct(r.truth_consistent, r.pairs),
+                pct(r.correct_where_consistent, r.truth_consistent),
+                pct(r.correct - r.correct_where_consistent, failing),
+            ));
+        }
+        s
+    }
 }
 
 #[cfg(test)]
@@ -227,6 +265,8 @@ mod tests {
             score: 0.0,
             implied_overlap: 0.0,
             truth_score: 0.0,
+            truth_violation: 0.0,
+            truth_consistent: false,
             doubt: None,
         }
     }
@@ -256,6 +296,40 @@ mod tests {
         assert!(t
             .to_markdown()
             .contains("| 30–50 % | 3 | 66.7 % | 33.3 % |"));
+    }
+
+    #[test]
+    fn the_correct_rate_is_split_by_whether_the_truth_passes_the_free_space_test() {
+        let with_truth = |status, error: Option<(f64, f64)>, consistent| Outcome {
+            truth_consistent: consistent,
+            ..outcome(0.4, status, error)
+        };
+        let right = Some((0.01, 0.001));
+        let outcomes = [
+            with_truth(Status::Matched, right, true),
+            with_truth(Status::NoMatch, None, true),
+            with_truth(Status::Matched, Some((3.0, 0.0)), true),
+            with_truth(Status::Matched, right, false),
+            with_truth(Status::NoMatch, None, false),
+            // No overlap: not in this table.
+            Outcome {
+                truth_consistent: true,
+                ..outcome(0.0, Status::NoMatch, None)
+            },
+        ];
+        let t = AccuracyTable::new(&outcomes, Tolerances::SIMULATED);
+        let medium = &t.rows[3].1;
+        assert_eq!(
+            (medium.truth_consistent, medium.correct_where_consistent),
+            (3, 1)
+        );
+        let md = t.truth_markdown();
+        assert!(
+            md.contains("| 30–50 % | 60.0 % | 33.3 % | 50.0 % |"),
+            "{md}"
+        );
+        assert!(md.contains("| 0–20 % | — | — | — |"), "{md}");
+        assert!(!md.contains("| none |"), "{md}");
     }
 
     #[test]

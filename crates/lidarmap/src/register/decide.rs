@@ -1125,11 +1125,7 @@ fn conclude(
     // A pose only the full rotations or the clean reserve found counts only with more evidence
     // (multiple testing); with a region, only poses in it count.
     distinct.retain(|r| r.vouched(d) && inside(&r.a_from_b));
-    let acceptable = |r: &Refined| {
-        r.check.violation_ratio() <= params.consistency.max_violation_ratio
-            && r.check.agreeing_m() >= d.min_agreeing_m
-            && r.check.support() >= d.min_support
-    };
+    let acceptable = |r: &Refined| params.accepts(&r.check);
     let diagnostics = Diagnostics {
         segments: (a.features.segments.len(), b.features.segments.len()),
         edge_points: (a.features.edge_points.len(), b.features.edge_points.len()),

@@ -63,6 +63,17 @@ impl RegisterParams {
         self.refine.validate()?;
         self.decision.validate()
     }
+
+    /// True when a pose whose strict test ([`consistency_at`]) is `check` is consistent enough
+    /// to be a match: at most `consistency.max_violation_ratio` of either scan's visible surface
+    /// in the other's free space, and at least `decision.min_agreeing_m` and
+    /// `decision.min_support` agreeing. What `register` asks of its answer before judging it
+    /// against the alternatives.
+    pub fn accepts(&self, check: &Consistency) -> bool {
+        check.violation_ratio() <= self.consistency.max_violation_ratio
+            && check.agreeing_m() >= self.decision.min_agreeing_m
+            && check.support() >= self.decision.min_support
+    }
 }
 
 /// Parameters of the projection of beams to the horizontal plane (eq. 16).
