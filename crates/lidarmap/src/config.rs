@@ -150,7 +150,7 @@ pub const COMMENTS: &[(&str, &str)] = &[
     ),
     (
         "decision.point_rotations",
-        "The rotations the point pairs vote at, the strongest first (ranked as the full rotations are); not for a pair with a tilted sensor [-].",
+        "The rotations the point pairs vote at, the strongest first (ranked as the full rotations are). For tilted sensors too, which see furniture and door frames more than long walls [-].",
     ),
     ("decision.refined", "Distinct consistent hypotheses refined, at most [-] …"),
     ("decision.min_coarse_share", "… each with at least this share of the strongest one's coarse evidence (surface agreeing minus 3x surface contradicting, at the coarse tolerances) [-]."),

@@ -15,7 +15,8 @@
 //!    confidence = its support, covariance = the registration's (x, y, θ) covariance in i's frame.
 //! 4. Check every loop ([`check_cycles`](super::cycles::check_cycles)): the pairs at each sensor
 //!    vote on where it is, and an edge that loses the vote or breaks the cycles it lies on is
-//!    dropped with the evidence.
+//!    dropped with the evidence; dropped edges that agree on how to join two groups of sensors
+//!    the vote left apart are kept again.
 //! 5. The tree. Without `[[pair]]`: the maximum-confidence spanning forest of the kept edges,
 //!    hung from the reference. With `[[pair]]` (the method's explicit tree): exactly those pairs,
 //!    in order; a pair that did not match or that the loop check dropped leaves its `to` — and

@@ -38,6 +38,10 @@
 //!    cycles of the one right edge there, which then lies on more broken cycles than either
 //!    (seen on an earlier simulated floor: two false matches of 0.18 support outvoted a right
 //!    one of 0.24). Each swap raises the kept edges' total confidence, so the step ends.
+//! 7. Bridges: where the vote has cut the forest into trees that dropped edges still join, the
+//!    dropped edges between two trees that agree on where one tree lies in the other (at least
+//!    two, with more confidence than any edge across that disagrees) are kept again, and steps
+//!    3–4 run on them; then again, until no such set is left ([`bridge`]).
 //!
 //! A single cycle cannot say which of its edges is wrong; then the lowest confidence decides.
 //! Complexity: the vote O(n · Σᵥ deg(v)²); O(E·n) per round for E edges, one round per dropped
@@ -292,6 +296,25 @@ pub fn check_cycles_excluding(
         rounds.tree = exchanged.tree;
         rounds.cycles = exchanged.cycles;
     }
+    // 7. Bridges between the trees of the forest that the vote cut apart.
+    let mut forest = RootedForest::new(n, edges, &rounds.tree, 0);
+    let mut tried: Vec<usize> = Vec::new();
+    while let Some(bridge) = bridge(edges, &measured, &edge_use, &forest, &tried, params) {
+        tried.extend(&bridge);
+        for &k in &bridge {
+            edge_use[k] = None;
+        }
+        let again = Rounds::run(n, edges, &measured, &edge_use, params);
+        mark_dropped(&mut edge_use, &again.dropped);
+        readmitted.extend(&bridge);
+        readmitted.retain(|&k| edge_use[k].is_none());
+        readmitted.sort_unstable();
+        readmitted.dedup();
+        rounds.tree = again.tree;
+        rounds.cycles = again.cycles;
+        rounds.count += again.count;
+        forest = again.forest;
+    }
     let edge_use = label(edge_use, &rounds.tree);
     let kept = (0..edges.len())
         .filter(|&k| matches!(edge_use[k], EdgeUse::Tree | EdgeUse::Loop))
@@ -305,6 +328,101 @@ pub fn check_cycles_excluding(
         readmitted,
         rounds: rounds.count,
     })
+}
+
+/// Fewest dropped edges that must agree on where one tree of the forest lies in another for
+/// step 7 to join them [-].
+const MIN_BRIDGE_EDGES: usize = 2;
+
+/// Step 7: the dropped edges between two trees of the final forest, not in `tried`, that agree
+/// on where one tree's root lies in the other's (each edge composed with the tree paths to its
+/// ends; two agree when their difference passes the χ² test), the agreeing set with the most
+/// confidence of all the tree pairs; `None` when no set has [`MIN_BRIDGE_EDGES`] edges and more
+/// confidence than every edge of its pair that disagrees with it.
+///
+/// Why: the vote at each sensor (step 2) weighs pairs one sensor at a time. Where one wrong pair
+/// links two groups of sensors, each group consistent within itself, and places the second
+/// group off, the right pairs across the groups lose the vote at every sensor to the pairs
+/// within its own group: a tilted 50-sensor yujin-office site with the point pairs on (seed 2)
+/// had all ten right pairs to one group outvoted this way ("16 other pairs agree on a pose
+/// 14.73 m from the one it gives"), then lost the wrong link too, and placed 19 sensors of 50.
+/// Across the two trees no cycle tests them, so step 5 cannot give them their second chance;
+/// here they agree with each other, and a wrong pair across rarely has company.
+fn bridge(
+    edges: &[Edge],
+    measured: &[Option<UncertainPose>],
+    edge_use: &[Option<EdgeUse>],
+    forest: &RootedForest,
+    tried: &[usize],
+    params: &CycleParams,
+) -> Option<Vec<usize>> {
+    // root_from_node along the forest path.
+    let from_root = |node: usize| -> Option<UncertainPose> {
+        let root = forest.root(node);
+        let mut pose = UncertainPose {
+            target_from_source: Pose2::IDENTITY,
+            covariance: Matrix3::zeros(),
+        };
+        for (at, k) in forest.path(root, node)? {
+            let step = if edges[k].from == at {
+                measured[k]?
+            } else {
+                measured[k]?.inverse()
+            };
+            pose = pose.compose(&step);
+        }
+        Some(pose)
+    };
+    // Each candidate: (lower root, higher root, edge, lower root_from_higher root).
+    let mut across: Vec<(usize, usize, usize, UncertainPose)> = Vec::new();
+    for (k, e) in edges.iter().enumerate() {
+        let dropped = matches!(edge_use[k], Some(EdgeUse::Dropped { .. }));
+        if !dropped || tried.contains(&k) || forest.connected(e.from, e.to) {
+            continue;
+        }
+        let (Some(m), Some(rf), Some(rt)) = (measured[k], from_root(e.from), from_root(e.to))
+        else {
+            continue;
+        };
+        // root(from)_from_root(to) = root(from)_from_from · from_from_to · to_from_root(to).
+        let implied = rf.compose(&m).compose(&rt.inverse());
+        let (a, b) = (forest.root(e.from), forest.root(e.to));
+        if a < b {
+            across.push((a, b, k, implied));
+        } else {
+            across.push((b, a, k, implied.inverse()));
+        }
+    }
+    let agree = |p: &UncertainPose, q: &UncertainPose| {
+        p.inverse()
+            .compose(q)
+            .chi2_from_identity()
+            .is_some_and(|d2| d2 <= params.chi2_threshold)
+    };
+    let mut best: Option<(f64, Vec<usize>)> = None;
+    for (a, b, _, implied) in &across {
+        let pair: Vec<&(usize, usize, usize, UncertainPose)> = across
+            .iter()
+            .filter(|(x, y, _, _)| (x, y) == (a, b))
+            .collect();
+        type Across = (usize, usize, usize, UncertainPose);
+        let (with, against): (Vec<&Across>, Vec<&Across>) =
+            pair.into_iter().partition(|c| agree(implied, &c.3));
+        let support: f64 = with.iter().map(|c| edges[c.2].confidence).sum();
+        let rival = against
+            .iter()
+            .map(|c| edges[c.2].confidence)
+            .fold(0.0, f64::max);
+        if with.len() >= MIN_BRIDGE_EDGES
+            && support > rival
+            && best.as_ref().is_none_or(|(s, _)| support > *s)
+        {
+            let mut set: Vec<usize> = with.iter().map(|c| c.2).collect();
+            set.sort_unstable();
+            best = Some((support, set));
+        }
+    }
+    best.map(|(_, set)| set)
 }
 
 /// Labels each `(edge, reason)` dropped with its reason.
@@ -632,4 +750,77 @@ fn blame(cycles: &[CycleCheck], edges: &[Edge], chi2_threshold: f64) -> Option<(
             chi2_threshold,
         ),
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Edge `from` → `to` of the world, moved `off_m` along x, with 5 cm and 1° std.
+    fn edge(world: &[Pose2], from: usize, to: usize, off_m: f64, confidence: f64) -> Edge {
+        let exact = world[from].inverse() * world[to];
+        Edge {
+            from,
+            to,
+            from_to: Pose2::new(exact.x + off_m, exact.y, exact.theta),
+            covariance: Matrix3::from_diagonal(&Vector3::new(
+                0.05f64.powi(2),
+                0.05f64.powi(2),
+                1f64.to_radians().powi(2),
+            )),
+            confidence,
+        }
+    }
+
+    #[test]
+    fn dropped_edges_that_agree_across_two_trees_bridge_them_and_a_lone_one_does_not() {
+        let world = [
+            Pose2::new(0.0, 0.0, 0.0),
+            Pose2::new(3.0, 0.0, 0.5),
+            Pose2::new(8.0, 2.0, -1.0),
+            Pose2::new(9.0, 5.0, 2.0),
+        ];
+        let params = CycleParams::default();
+        // Trees {0, 1} and {2, 3}; across them two right edges and a wrong one 10 m off.
+        let with_wrong = |wrong_confidence: f64| {
+            vec![
+                edge(&world, 0, 1, 0.0, 0.5),
+                edge(&world, 2, 3, 0.0, 0.5),
+                edge(&world, 0, 2, 0.0, 0.4),
+                edge(&world, 1, 3, 0.0, 0.4),
+                edge(&world, 0, 3, 10.0, wrong_confidence),
+            ]
+        };
+        let edges = with_wrong(0.6);
+        let measured = floored(&edges, &[None, None, None, None, None], &params);
+        let dropped = || {
+            Some(EdgeUse::Dropped {
+                reason: "outvoted".into(),
+            })
+        };
+        let edge_use = [None, None, dropped(), dropped(), dropped()];
+        let forest = RootedForest::new(4, &edges, &[0, 1], 0);
+        assert_eq!(
+            bridge(&edges, &measured, &edge_use, &forest, &[], &params),
+            Some(vec![2, 3])
+        );
+        // One right edge alone does not bridge, nor does the wrong one.
+        assert_eq!(
+            bridge(&edges, &measured, &edge_use, &forest, &[3], &params),
+            None
+        );
+        // Nor two that a more trusted edge across contradicts.
+        let edges = with_wrong(0.9);
+        let measured = floored(&edges, &[None, None, None, None, None], &params);
+        assert_eq!(
+            bridge(&edges, &measured, &edge_use, &forest, &[], &params),
+            None
+        );
+        // Only dropped edges are candidates.
+        let kept = [None, None, None, None, dropped()];
+        assert_eq!(
+            bridge(&edges, &measured, &kept, &forest, &[], &params),
+            None
+        );
+    }
 }

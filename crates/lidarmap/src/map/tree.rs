@@ -156,6 +156,11 @@ impl RootedForest {
         }
     }
 
+    /// The root of the tree `a` hangs in.
+    pub fn root(&self, a: usize) -> usize {
+        self.root_of[a]
+    }
+
     /// True when `a` and `b` hang in one tree.
     pub fn connected(&self, a: usize, b: usize) -> bool {
         self.root_of[a] == self.root_of[b]

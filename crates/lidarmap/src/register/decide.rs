@@ -145,7 +145,9 @@ pub struct DecisionParams {
     /// they count as found by the full rotations [-]. 0: none.
     pub full_rotation_point_peaks: usize,
     /// The rotations the point pairs vote at, the strongest first (ranked as the full rotations
-    /// are); not for a pair with a tilted sensor [-].
+    /// are). For tilted sensors too, which see furniture and door frames more than long walls
+    /// (unlike the full rotations, which put tilted maps off: BENCHMARKS.md, *Point pairs for
+    /// tilted sensors*) [-].
     pub point_rotations: usize,
     /// Distinct consistent hypotheses refined, at most [-] …
     pub refined: usize,
@@ -627,10 +629,8 @@ pub(crate) fn shortlist(
         ..params.refine.clone()
     };
     let top_votes = hypotheses.first().map_or(0.0, |h| h.votes);
-    // The strongest rotations (each hypothesis carries its rotation's θ exactly), tested in
-    // full beyond the strongest by votes; not for a tilted sensor.
+    // The strongest rotations (each hypothesis carries its rotation's θ exactly).
     let strongest = |wanted: usize| {
-        let wanted = if level(a, b) { wanted } else { 0 };
         let mut thetas: Vec<f64> = Vec::with_capacity(wanted);
         for h in hypotheses {
             if thetas.len() == wanted {
@@ -642,7 +642,12 @@ pub(crate) fn shortlist(
         }
         thetas
     };
-    let full = strongest(d.full_rotations);
+    // Tested in full beyond the strongest by votes; not for a tilted sensor.
+    let full = if level(a, b) {
+        strongest(d.full_rotations)
+    } else {
+        Vec::new()
+    };
     // Hypotheses come strongest votes first; `keep_distinct`'s stable sort keeps that order
     // among equals.
     let scored: Vec<Candidate> = hypotheses
@@ -1075,9 +1080,9 @@ const CORRIDOR_PROBES: usize = 256;
 /// … each on this many points per scan [-].
 const CORRIDOR_PROBE_POINTS: usize = 100;
 
-/// True when neither sensor is tilted: the searches that test poses beyond the votes (every
-/// rotation in full, the point pairs, the corridor search) and the forgiving of passers-by
-/// against weak rivals are for level pairs only.
+/// True when neither sensor is tilted: two searches that test poses beyond the votes (every
+/// rotation in full, the corridor search) and the forgiving of passers-by against weak rivals
+/// are for level pairs only; the point pairs are for every pair.
 fn level(a: &PreparedScan, b: &PreparedScan) -> bool {
     a.view.pitch_rad == 0.0 && b.view.pitch_rad == 0.0
 }
@@ -2431,6 +2436,22 @@ mod tests {
         };
         let plain = matched_by_default(sim, 8, "l-corridor", |p| {
             p.decision.segment_backed_min_evidence = p.decision.full_rotation_min_evidence
+        });
+        assert_eq!(plain.status, Status::NoMatch, "{plain:?}");
+    }
+
+    #[test]
+    fn the_point_pairs_find_a_tilted_pair_nothing_else_finds() {
+        // `bench accuracy --tilted --seed 2 --verbose` without real maps, pair #21: two tilted
+        // sensors of the bundled room sharing 12 % of what they keep above the floor. No line
+        // pair or edge-point hypothesis tested is near the truth; a point pair is.
+        let sim = crate::eval::SimPairParams {
+            tilted: true,
+            seed: 2,
+            ..Default::default()
+        };
+        let plain = matched_by_default(sim, 21, "room", |p| {
+            p.decision.full_rotation_point_peaks = 0
         });
         assert_eq!(plain.status, Status::NoMatch, "{plain:?}");
     }
