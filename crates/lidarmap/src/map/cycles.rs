@@ -374,7 +374,8 @@ fn bridge(
         Some(pose)
     };
     // Each candidate: (lower root, higher root, edge, lower root_from_higher root).
-    let mut across: Vec<(usize, usize, usize, UncertainPose)> = Vec::new();
+    type Across = (usize, usize, usize, UncertainPose);
+    let mut across: Vec<Across> = Vec::new();
     for (k, e) in edges.iter().enumerate() {
         let dropped = matches!(edge_use[k], Some(EdgeUse::Dropped { .. }));
         if !dropped || tried.contains(&k) || forest.connected(e.from, e.to) {
@@ -401,13 +402,10 @@ fn bridge(
     };
     let mut best: Option<(f64, Vec<usize>)> = None;
     for (a, b, _, implied) in &across {
-        let pair: Vec<&(usize, usize, usize, UncertainPose)> = across
+        let (with, against): (Vec<&Across>, Vec<&Across>) = across
             .iter()
             .filter(|(x, y, _, _)| (x, y) == (a, b))
-            .collect();
-        type Across = (usize, usize, usize, UncertainPose);
-        let (with, against): (Vec<&Across>, Vec<&Across>) =
-            pair.into_iter().partition(|c| agree(implied, &c.3));
+            .partition(|c| agree(implied, &c.3));
         let support: f64 = with.iter().map(|c| edges[c.2].confidence).sum();
         let rival = against
             .iter()
