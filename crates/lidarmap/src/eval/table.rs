@@ -118,6 +118,15 @@ pub struct Row {
     pub correct_where_consistent: usize,
 }
 
+/// `n` of `d` as a percentage with one decimal, "—" for none of none.
+fn percent(n: usize, d: usize) -> String {
+    if d == 0 {
+        "—".to_string()
+    } else {
+        format!("{:.1} %", 100.0 * n as f64 / d as f64)
+    }
+}
+
 /// Outcomes binned by overlap.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AccuracyTable {
@@ -179,13 +188,6 @@ impl AccuracyTable {
     /// The table in Markdown.
     pub fn to_markdown(&self) -> String {
         let t = &self.tolerances;
-        let pct = |n: usize, d: usize| {
-            if d == 0 {
-                "—".to_string()
-            } else {
-                format!("{:.1} %", 100.0 * n as f64 / d as f64)
-            }
-        };
         let mut s = format!(
             "| overlap | pairs | correct (≤ {:.2} m, ≤ {:.0}°) | precise (≤ {:.0} cm, ≤ {:.1}°) | false `matched` | ambiguous | no_match | median ms | ICP from identity correct |\n",
             t.correct_m,
@@ -198,7 +200,7 @@ impl AccuracyTable {
             let (correct, precise) = if *band == Band::None {
                 ("n/a".to_string(), "n/a".to_string())
             } else {
-                (pct(r.correct, r.pairs), pct(r.precise, r.pairs))
+                (percent(r.correct, r.pairs), percent(r.precise, r.pairs))
             };
             s.push_str(&format!(
                 "| {} | {} | {} | {} | {} | {} | {} | {:.1} | {} |\n",
@@ -206,14 +208,14 @@ impl AccuracyTable {
                 r.pairs,
                 correct,
                 precise,
-                pct(r.false_matched, r.pairs),
-                pct(r.ambiguous, r.pairs),
-                pct(r.no_match, r.pairs),
+                percent(r.false_matched, r.pairs),
+                percent(r.ambiguous, r.pairs),
+                percent(r.no_match, r.pairs),
                 r.median_ms,
                 if *band == Band::None {
                     "n/a".to_string()
                 } else {
-                    pct(r.icp_correct, r.pairs)
+                    percent(r.icp_correct, r.pairs)
                 },
             ));
         }
@@ -226,13 +228,6 @@ impl AccuracyTable {
     /// first rate is about the most the method can reach, the second says how much of that it
     /// does.
     pub fn truth_markdown(&self) -> String {
-        let pct = |n: usize, d: usize| {
-            if d == 0 {
-                "—".to_string()
-            } else {
-                format!("{:.1} %", 100.0 * n as f64 / d as f64)
-            }
-        };
         let mut s = String::from(
             "| overlap | truth passes the free-space test | correct where it passes | correct where it fails |\n|---|---:|---:|---:|\n",
         );
@@ -241,9 +236,9 @@ impl AccuracyTable {
             s.push_str(&format!(
                 "| {} | {} | {} | {} |\n",
                 band.label(),
-                pct(r.truth_consistent, r.pairs),
-                pct(r.correct_where_consistent, r.truth_consistent),
-                pct(r.correct - r.correct_where_consistent, failing),
+                percent(r.truth_consistent, r.pairs),
+                percent(r.correct_where_consistent, r.truth_consistent),
+                percent(r.correct - r.correct_where_consistent, failing),
             ));
         }
         s

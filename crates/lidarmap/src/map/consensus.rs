@@ -53,7 +53,7 @@
 //! the part after the pairs takes 0.03–0.26 s on the 50-sensor sites, level and tilted; 0.04–0.24
 //! s before it).
 
-use super::cycles::UncertainPose;
+use super::cycles::{measured_from, UncertainPose};
 use super::pose_graph::Edge;
 use super::tree::components;
 use crate::geometry::{angle_diff, Pose2};
@@ -220,12 +220,7 @@ impl Sites<'_> {
     /// The pose edge `k` predicts for its other end, from its end `u` placed at `world_from_u`;
     /// `None` for an edge not to use.
     fn predicted(&self, k: usize, u: usize, world_from_u: &UncertainPose) -> Option<UncertainPose> {
-        let measured = self.measured[k]?;
-        let u_from_other = if self.edges[k].from == u {
-            measured
-        } else {
-            measured.inverse()
-        };
+        let u_from_other = measured_from(self.edges, self.measured, k, u)?;
         Some(world_from_u.compose(&u_from_other))
     }
 

@@ -356,23 +356,19 @@ fn bridge(
     tried: &[usize],
     params: &CycleParams,
 ) -> Option<Vec<usize>> {
-    // root_from_node along the forest path.
-    let from_root = |node: usize| -> Option<UncertainPose> {
-        let root = forest.root(node);
-        let mut pose = UncertainPose {
-            target_from_source: Pose2::IDENTITY,
-            covariance: Matrix3::zeros(),
+    // root_from_node of every node, down each tree in breadth-first order.
+    let mut from_root: Vec<Option<UncertainPose>> = vec![None; forest.parent.len()];
+    for &node in &forest.order {
+        from_root[node] = match forest.parent[node] {
+            None => Some(UncertainPose {
+                target_from_source: Pose2::IDENTITY,
+                covariance: Matrix3::zeros(),
+            }),
+            Some((up, k)) => from_root[up]
+                .zip(measured_from(edges, measured, k, up))
+                .map(|(root_from_up, up_from_node)| root_from_up.compose(&up_from_node)),
         };
-        for (at, k) in forest.path(root, node)? {
-            let step = if edges[k].from == at {
-                measured[k]?
-            } else {
-                measured[k]?.inverse()
-            };
-            pose = pose.compose(&step);
-        }
-        Some(pose)
-    };
+    }
     // Each candidate: (lower root, higher root, edge, lower root_from_higher root).
     type Across = (usize, usize, usize, UncertainPose);
     let mut across: Vec<Across> = Vec::new();
@@ -381,7 +377,7 @@ fn bridge(
         if !dropped || tried.contains(&k) || forest.connected(e.from, e.to) {
             continue;
         }
-        let (Some(m), Some(rf), Some(rt)) = (measured[k], from_root(e.from), from_root(e.to))
+        let (Some(m), Some(rf), Some(rt)) = (measured[k], from_root[e.from], from_root[e.to])
         else {
             continue;
         };
@@ -680,12 +676,7 @@ fn close_cycle(
     let mut cycle_edges = Vec::with_capacity(path.len() + 1);
     cycle_edges.push(chord);
     for (node, k) in path {
-        let a_from_b = if edges[k].from == node {
-            measured[k]?
-        } else {
-            measured[k]?.inverse()
-        };
-        error = error.compose(&a_from_b);
+        error = error.compose(&measured_from(edges, measured, k, node)?);
         cycle_edges.push(k);
     }
     let chi2 = error.chi2_from_identity().unwrap_or(f64::INFINITY);
@@ -696,6 +687,18 @@ fn close_cycle(
         chi2,
         consistent: chi2 <= params.chi2_threshold,
     })
+}
+
+/// Edge `k`'s measurement from its end `at`: `at`'s pose of the other end, walked backwards
+/// when `at` is the edge's `to`; `None` for an edge not to use.
+pub(super) fn measured_from(
+    edges: &[Edge],
+    measured: &[Option<UncertainPose>],
+    k: usize,
+    at: usize,
+) -> Option<UncertainPose> {
+    let m = measured[k]?;
+    Some(if edges[k].from == at { m } else { m.inverse() })
 }
 
 /// How often an edge lies on a tested cycle, and on a broken one.
