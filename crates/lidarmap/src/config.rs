@@ -105,6 +105,8 @@ pub const COMMENTS: &[(&str, &str)] = &[
     ),
     ("consistency.max_violation_ratio", "Largest share of visible points in the other's free space, for a refined pose [-]."),
     ("consistency.coarse_max_violation_ratio", "The same for an unrefined hypothesis [-]."),
+    ("consistency.tilted_max_wall_violation_m", "For a pair with a tilted sensor, the most wall surface (groups at least wall_min_extent_m long end to end) the two scans may put in each other's free space at a refined pose, both directions together [m]. A tilted sensor's free space ends where its beams meet the floor, so a wrong pose contradicts it on a few decimetres at most, well within max_violation_ratio; but what it contradicts there is wall, which no passer-by explains. Assumes walls stand from the floor to above both scan planes: raise it where furniture of limited height sits in both views (1e6: off)."),
+    ("consistency.wall_min_extent_m", "A group at least this long end to end counts as wall, not a passer-by [m]."),
     ("consistency.coarse_points", "Points tested per scan for an unrefined hypothesis (evenly subsampled) [-]."),
     ("refine", "Local refinement: robust symmetric point-to-line ICP and the pose covariance."),
     ("refine.max_iterations", "Most Gauss–Newton iterations [-]."),

@@ -151,7 +151,7 @@ pub fn evaluate(pair: &EvalPair, params: &RegisterParams, near: Option<&Region>)
         implied_overlap,
         truth_score: truth.support(),
         truth_violation: truth.violation_ratio(),
-        truth_consistent: params.accepts(&truth),
+        truth_consistent: params.accepts_answer(&truth),
         doubt,
     }
 }

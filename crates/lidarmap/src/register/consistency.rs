@@ -51,6 +51,15 @@ pub struct ConsistencyParams {
     pub coarse_max_violation_ratio: f64,
     /// Points tested per scan for an unrefined hypothesis (evenly subsampled) [-].
     pub coarse_points: usize,
+    /// For a pair with a tilted sensor, the most surface of walls (groups, §3.3.1, longer than
+    /// `wall_min_extent_m` end to end) either scan may put in the other's free space at a
+    /// refined pose, both directions together [m]. A tilted sensor's free space ends where its
+    /// beams meet the floor, so a wrong pose contradicts it on a few decimetres at most, well
+    /// within `max_violation_ratio`; but what it contradicts there is wall, which no passer-by
+    /// explains. Assumes the walls stand from the floor to above both scan planes. 1e6: off.
+    pub tilted_max_wall_violation_m: f64,
+    /// A group at least this long end to end is wall (longer than a passer-by) [m].
+    pub wall_min_extent_m: f64,
 }
 
 impl Default for ConsistencyParams {
@@ -64,6 +73,8 @@ impl Default for ConsistencyParams {
             max_violation_ratio: 0.06,
             coarse_max_violation_ratio: 0.25,
             coarse_points: 250,
+            tilted_max_wall_violation_m: 0.1,
+            wall_min_extent_m: 0.5,
         }
     }
 }
@@ -104,6 +115,18 @@ impl ConsistencyParams {
             1.0,
         )?;
         check_range(
+            "consistency.tilted_max_wall_violation_m",
+            self.tilted_max_wall_violation_m,
+            -1e-12,
+            1e6,
+        )?;
+        check_range(
+            "consistency.wall_min_extent_m",
+            self.wall_min_extent_m,
+            0.0,
+            100.0,
+        )?;
+        check_range(
             "consistency.coarse_points",
             self.coarse_points as f64,
             0.5,
@@ -124,6 +147,9 @@ pub struct Tally {
     pub agree_m: f64,
     /// Surface in space the other sensor saw as empty [m].
     pub violate_m: f64,
+    /// Of that, surface of walls (groups at least `wall_min_extent_m` long), counted only when
+    /// either sensor is tilted [m].
+    pub violate_wall_m: f64,
 }
 
 impl Tally {
@@ -174,6 +200,12 @@ impl Consistency {
     /// Surface in the other sensor's free space, both directions [m].
     pub fn violating_m(&self) -> f64 {
         self.b_in_a.violate_m + self.a_in_b.violate_m
+    }
+
+    /// Of that, surface of walls, both directions, when either sensor is tilted; 0 for a level
+    /// pair [m].
+    pub fn wall_violating_m(&self) -> f64 {
+        self.b_in_a.violate_wall_m + self.a_in_b.violate_wall_m
     }
 }
 
@@ -362,6 +394,7 @@ fn tally(
     let max_violation_ratio = within.max_violation_ratio;
     let min_agree_m = within.min_agree_share * tested_m;
     let early_exit = max_violation_ratio.is_finite() || min_agree_m > 0.0;
+    let walls_count = src.view.pitch_rad != 0.0 || dst.view.pitch_rad != 0.0;
     let mut done_m = 0.0;
     // The tested points in an order that spreads over the scan from the start (a golden-ratio
     // walk over the subsample), so the early exit sees a fair sample of the scan early rather
@@ -381,7 +414,12 @@ fn tally(
         let forgive = forgiven.get(idx).is_some_and(|&f| f);
         match verdict(dst, &q, &src_origin, params, &strictness, forgive) {
             Verdict::Agrees => tally.agree_m += s,
-            Verdict::Violates => tally.violate_m += s,
+            Verdict::Violates => {
+                tally.violate_m += s;
+                if walls_count && src.group_extent_m[idx] >= params.wall_min_extent_m {
+                    tally.violate_wall_m += s;
+                }
+            }
             Verdict::Unknown => {}
         }
         if early_exit && i % EXIT_CHECK_POINTS == EXIT_CHECK_POINTS - 1 {
@@ -686,6 +724,41 @@ mod tests {
         );
         // Objects longer than the limit are never passers-by.
         assert_eq!(forgiven(&truth, &[truth], 0.1), (0.0, 0.0));
+    }
+
+    #[test]
+    fn wall_in_free_space_is_counted_for_a_tilted_pair_and_a_passer_by_is_not() {
+        let (a, mut b, truth) = room_with_a_passer_by();
+        let params = ConsistencyParams::default();
+        let strict = Strictness::strict(&params);
+        let check = |a: &PreparedScan, b: &PreparedScan, pose: &Pose2| {
+            check_consistency(a, b, pose, &params, strict)
+        };
+        // 0.3 m east of the truth: the room's walls in the other's free space.
+        let off = Pose2::new(truth.x + 0.3, truth.y, truth.theta);
+        // Level: never counted.
+        for pose in [truth, off] {
+            assert_eq!(check(&a, &b, &pose).wall_violating_m(), 0.0);
+        }
+        // B tilted (the flag alone: its points stay as they are).
+        b.view.pitch_rad = 0.1;
+        // At the truth the person B saw is in A's free space, a group shorter than a wall.
+        let at_truth = check(&a, &b, &truth);
+        assert!(at_truth.violating_m() > 0.2, "{at_truth:?}");
+        assert_eq!(at_truth.wall_violating_m(), 0.0);
+        // Off it, walls are, in both directions.
+        let at_off = check(&a, &b, &off);
+        assert!(at_off.b_in_a.violate_wall_m > 0.1, "{at_off:?}");
+        assert!(at_off.a_in_b.violate_wall_m > 0.1, "{at_off:?}");
+        assert!(at_off.wall_violating_m() <= at_off.violating_m());
+        // With every group too short to be wall, none is.
+        let short = ConsistencyParams {
+            wall_min_extent_m: 100.0,
+            ..params.clone()
+        };
+        let c = check_consistency(&a, &b, &off, &short, Strictness::strict(&short));
+        assert_eq!(c.wall_violating_m(), 0.0);
+        assert!(c.violating_m() > 0.1);
     }
 
     #[test]

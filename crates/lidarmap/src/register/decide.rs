@@ -1149,7 +1149,9 @@ fn conclude(
             reserve: r.reserve,
             ..refine_one(a, b, &r.a_from_b, &params.refine, params, strict)
         })
-        .find(|r| acceptable(r) && inside(&r.a_from_b) && (!r.reserve || r.vouched(d)));
+        .find(|r| {
+            params.accepts_answer(&r.check) && inside(&r.a_from_b) && (!r.reserve || r.vouched(d))
+        });
     let Some(best) = best else {
         return Registration {
             status: Status::NoMatch,
@@ -1815,6 +1817,7 @@ mod tests {
             tested_m: 20.0,
             agree_m: agree_m / 2.0,
             violate_m: violate_m / 2.0,
+            violate_wall_m: 0.0,
         };
         let s2 = position_std_m * position_std_m;
         Refined {
@@ -2454,6 +2457,32 @@ mod tests {
             p.decision.full_rotation_point_peaks = 0
         });
         assert_eq!(plain.status, Status::NoMatch, "{plain:?}");
+    }
+
+    #[test]
+    fn a_tilted_pair_is_not_matched_where_a_wall_lies_in_the_others_free_space() {
+        // `bench accuracy --tilted --seed 1 --verbose`, pair #27: two tilted sensors at the two
+        // dead ends of the bundled L corridor, sharing nothing. The ends look alike; the
+        // answer that lays one on the other, 17.6 m off, puts the door frames near each end a
+        // few decimetres into the other's free space: within the violation ratio, but wall.
+        use crate::eval::{evaluate, sim_pairs};
+        let sim = crate::eval::SimPairParams {
+            tilted: true,
+            seed: 1,
+            ..Default::default()
+        };
+        let pairs = sim_pairs(None, &sim);
+        let pair = &pairs[27];
+        assert_eq!(pair.source, "l-corridor");
+        assert_eq!(pair.overlap, 0.0);
+        let found = evaluate(pair, &RegisterParams::default(), None);
+        assert_ne!(found.status, Status::Matched, "{found:?}");
+        let mut params = RegisterParams::default();
+        params.consistency.tilted_max_wall_violation_m = 1e6;
+        let fooled = evaluate(pair, &params, None);
+        assert_eq!(fooled.status, Status::Matched, "{fooled:?}");
+        let (dt, _) = fooled.error.unwrap();
+        assert!(dt > 10.0, "{dt} m");
     }
 
     #[test]

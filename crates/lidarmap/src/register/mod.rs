@@ -67,12 +67,22 @@ impl RegisterParams {
     /// True when a pose whose strict test ([`consistency_at`]) is `check` is consistent enough
     /// to be a match: at most `consistency.max_violation_ratio` of either scan's visible surface
     /// in the other's free space, and at least `decision.min_agreeing_m` and
-    /// `decision.min_support` agreeing. What `register` asks of its answer before judging it
-    /// against the alternatives.
+    /// `decision.min_support` agreeing. What `register` asks of a candidate before refining it
+    /// in full.
     pub fn accepts(&self, check: &Consistency) -> bool {
         check.violation_ratio() <= self.consistency.max_violation_ratio
             && check.agreeing_m() >= self.decision.min_agreeing_m
             && check.support() >= self.decision.min_support
+    }
+
+    /// [`accepts`](Self::accepts), and for a pair with a tilted sensor at most
+    /// `consistency.tilted_max_wall_violation_m` of wall in the other's free space: what
+    /// `register` asks of its answer, refined in full, before judging it against the
+    /// alternatives. (Not of a candidate's quick refinement: a pose a centimetre off can put a
+    /// few points of a wall seen at grazing incidence within the free-space margin.)
+    pub fn accepts_answer(&self, check: &Consistency) -> bool {
+        self.accepts(check)
+            && check.wall_violating_m() <= self.consistency.tilted_max_wall_violation_m
     }
 }
 

@@ -38,6 +38,8 @@ pub struct PreparedScan {
     pub normals: Vec<Option<Vector>>,
     /// Per point, the smaller gap to its scan-order neighbours [m].
     pub spacing_m: Vec<f64>,
+    /// Per point, the end-to-end extent of its group (§3.3.1); 0 for a point in none [m].
+    pub group_extent_m: Vec<f64>,
     point_of_beam: Vec<u32>,
     /// Per beam, its point's coordinates, or infinities where it has none: the partner search
     /// reads these contiguously and without a branch per beam.
@@ -52,6 +54,11 @@ impl PreparedScan {
     pub fn new(view: View, params: &FeatureParams) -> PreparedScan {
         let features = extract_features(&view, params);
         let (normals, spacing_m) = point_normals(&view.points);
+        let mut group_extent_m = vec![0.0; view.points.len()];
+        for g in &features.groups {
+            let extent = (view.points[g.last] - view.points[g.first]).norm();
+            group_extent_m[g.first..=g.last].fill(extent);
+        }
         let mut point_of_beam = vec![NO_POINT; view.beam_bearing_rad.len()];
         for (i, &beam) in view.beam_of_point.iter().enumerate() {
             point_of_beam[beam as usize] = i as u32;
@@ -75,6 +82,7 @@ impl PreparedScan {
             features,
             normals,
             spacing_m,
+            group_extent_m,
             point_of_beam,
             beam_xy,
             polar,

@@ -535,9 +535,15 @@ fn a_reference_whose_pairs_disagree_follows_the_one_the_map_confirms() {
     // is wrong, no loop refutes it and no free space contradicts it; followed, every other sensor
     // came out 2.7–24 m off. Built the other way too, the map whose placed sensors more pairs
     // confirm is the right one. (Since the doubt weight that wrong pair comes out ambiguous; at
-    // the plain weight it is matched, as it was.)
+    // the plain weight it is matched, as it was. Since the twenty-third session's wall test for
+    // tilted pairs it is `no_match` at either weight; the test turns that off too.)
     let mut sim = simulate_seeded(&WorldKind::Floor.scenario(), true, 9);
     sim.site.params.register.decision.doubt_contradiction_weight = 10.0;
+    sim.site
+        .params
+        .register
+        .consistency
+        .tilted_max_wall_violation_m = 1e6;
     let result = build(&sim);
     let bad = misplaced(&result, &sim);
     // Following the wrong pair puts every other sensor 2.7–24 m off; following the right one,
@@ -568,9 +574,15 @@ fn a_reference_held_to_the_rest_by_one_unconfirmed_contested_pair_places_nothing
     // no other sensor's scan confirms the reference where its kept pair (with corridor-b) puts
     // it, so nothing else is placed in its frame, and the warning names the sensor whose frame
     // places the rest. (Seed 12 with the defaults showed it until the refinement's face test
-    // of the eleventh session; there the map now places 6 of 8, all within 0.12 m.)
+    // of the eleventh session; there the map now places 6 of 8, all within 0.12 m. The wall
+    // test for tilted pairs is off, as in the test above.)
     let mut sim = simulate_seeded(&WorldKind::Floor.scenario(), true, 8);
     sim.site.params.register.decision.doubt_contradiction_weight = 10.0;
+    sim.site
+        .params
+        .register
+        .consistency
+        .tilted_max_wall_violation_m = 1e6;
     let result = build(&sim);
     let placed: Vec<&str> = result
         .map
