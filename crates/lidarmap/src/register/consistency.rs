@@ -24,7 +24,7 @@
 
 use crate::geometry::{Point, Pose2};
 use crate::params::check_range;
-use crate::register::prepared::PreparedScan;
+use crate::register::prepared::{level, PreparedScan};
 use serde::{Deserialize, Serialize};
 
 /// Point spacing beyond which a scan is not taken to have measured the surface between [m].
@@ -394,7 +394,7 @@ fn tally(
     let max_violation_ratio = within.max_violation_ratio;
     let min_agree_m = within.min_agree_share * tested_m;
     let early_exit = max_violation_ratio.is_finite() || min_agree_m > 0.0;
-    let walls_count = src.view.pitch_rad != 0.0 || dst.view.pitch_rad != 0.0;
+    let walls_count = !level(src, dst);
     let mut done_m = 0.0;
     // The tested points in an order that spreads over the scan from the start (a golden-ratio
     // walk over the subsample), so the early exit sees a fair sample of the scan early rather
@@ -558,7 +558,7 @@ fn unconfirmed_small_objects(
         verdict(dst, &q, &Point::from(*t), params, strictness, true) == Verdict::Agrees
     };
     for g in &src.features.groups {
-        if (points[g.last] - points[g.first]).norm() > max_extent_m {
+        if src.group_extent_m[g.first] > max_extent_m {
             continue;
         }
         let n = g.last - g.first + 1;

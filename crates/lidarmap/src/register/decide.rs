@@ -79,7 +79,7 @@ use crate::register::consistency::{
     check_consistency, check_consistency_within, Consistency, PassersBy, Strictness, Within,
 };
 use crate::register::hypotheses::{point_pair_hypotheses, Hypothesis};
-use crate::register::prepared::PreparedScan;
+use crate::register::prepared::{level, PreparedScan};
 use crate::register::refine::{information, refine, RefineParams, Refinement};
 use crate::register::score::{match_score, ScoreScratch};
 use crate::register::RegisterParams;
@@ -1079,13 +1079,6 @@ const CORRIDOR_CANDIDATES: usize = 8;
 const CORRIDOR_PROBES: usize = 256;
 /// … each on this many points per scan [-].
 const CORRIDOR_PROBE_POINTS: usize = 100;
-
-/// True when neither sensor is tilted: two searches that test poses beyond the votes (every
-/// rotation in full, the corridor search) and the forgiving of passers-by against weak rivals
-/// are for level pairs only; the point pairs are for every pair.
-fn level(a: &PreparedScan, b: &PreparedScan) -> bool {
-    a.view.pitch_rad == 0.0 && b.view.pitch_rad == 0.0
-}
 
 /// The quick refinement that ranks the shortlist: fewer points and iterations, looser
 /// convergence.

@@ -131,6 +131,14 @@ impl PreparedScan {
     }
 }
 
+/// True when neither sensor is tilted. Two searches that test poses beyond the votes (every
+/// rotation in full, the corridor search) and the forgiving of passers-by against weak rivals
+/// are for level pairs only; the point pairs are for every pair; the wall test of the
+/// consistency check is for tilted pairs only.
+pub(crate) fn level(a: &PreparedScan, b: &PreparedScan) -> bool {
+    a.view.pitch_rad == 0.0 && b.view.pitch_rad == 0.0
+}
+
 /// A beam without a point.
 const NO_POINT: u32 = u32::MAX;
 
