@@ -34,7 +34,8 @@
 //!    its conflict is warned about.
 //! 8. A leaf its own pairs contradict is not placed (automatic tree only): a sensor held by one
 //!    kept pair, with no loop through it, while another matched pair of it was dropped for
-//!    placing it elsewhere. When that leaf is the reference, which cannot be left out, steps 4–8
+//!    placing it elsewhere, or while `leaf_witnesses` of its pairs that are no edge (ambiguous
+//!    ones, by their answers) agree on one place elsewhere, more than give it its place. When that leaf is the reference, which cannot be left out, steps 4–8
 //!    run again with its kept pair set aside, and the map that more pairs of placed sensors
 //!    confirm is kept; when that is the first and no sensor but the kept pair's partner confirms
 //!    the reference where it is, nothing else is placed in the reference's frame.
@@ -95,6 +96,13 @@ pub struct MapParams {
     pub png: PngParams,
     /// The world frame's name in the ROS outputs (tf frame id and URDF link).
     pub world_frame: String,
+    /// A sensor held by one kept pair, with no loop through it, is not placed when at least this
+    /// many of its other pairs agree on one place for it elsewhere: pairs with a placed sensor,
+    /// `ambiguous` ones too, each by its answer, none of them giving the sensor's place as its
+    /// answer or an alternative, and more of them than give it that place (its kept pair
+    /// counted) [-]. 0: off. An ambiguous pair alone says little, but three that agree on one
+    /// place, from three sensors, outweigh one matched pair no loop confirms.
+    pub leaf_witnesses: usize,
 }
 
 impl Default for MapParams {
@@ -107,6 +115,7 @@ impl Default for MapParams {
             occupancy: OccupancyParams::default(),
             png: PngParams::default(),
             world_frame: "map".into(),
+            leaf_witnesses: 3,
         }
     }
 }
@@ -468,7 +477,16 @@ fn place(
     //    The reference is the world frame and stays; the warning says what rests on its pair.
     let mut reference_doubt = None;
     if site.pairs.is_empty() {
-        for (leaf, k, why) in contested_leaves(site, graph, &report, &optimized, &set_aside) {
+        let contested = contested_leaves(
+            site,
+            graph,
+            registrations,
+            &report,
+            &optimized,
+            &set_aside,
+            params,
+        );
+        for (leaf, k, why) in contested {
             let other = &site.sensors[graph.other(k, leaf)].name;
             if leaf == root {
                 reference_doubt = Some((
@@ -692,13 +710,16 @@ fn detach(
 /// others: nothing says that word is the right one. (On the simulated yujin-office site of 8
 /// sensors, one sensor's strongest pair put it 19.7 m off, its other pair disagreed, and no other
 /// sensor's scan contradicted that place.) Such a sensor is not placed; the reference, which is
-/// the world frame, is only warned about.
+/// the world frame, is only warned about. Nor is one whose other pairs, ambiguous ones included,
+/// agree on a place elsewhere ([`outvoted_elsewhere`]).
 fn contested_leaves(
     site: &Site,
     graph: &Graph,
+    registrations: &[PairRegistration],
     report: &CycleReport,
     optimized: &Optimized,
     set_aside: &[usize],
+    params: &SiteParams,
 ) -> Vec<(usize, usize, String)> {
     let name = |i: usize| site.sensors[i].name.as_str();
     let kept = |k: &usize| report.kept.contains(k);
@@ -720,19 +741,98 @@ fn contested_leaves(
                 .filter(dropped)
                 .map(|k| name(graph.other(k, i)))
                 .collect();
-            if against.is_empty() {
+            if !against.is_empty() {
+                let plural = against.len() > 1;
+                let why = format!(
+                    "confirmed by no loop, and its other matched pair{} ({}) place{} it elsewhere",
+                    if plural { "s" } else { "" },
+                    name_list(&against),
+                    if plural { "" } else { "s" },
+                );
+                return Some((i, lone, why));
+            }
+            if i == site.reference {
                 return None;
             }
-            let plural = against.len() > 1;
+            let (witnesses, off_m) = outvoted_elsewhere(
+                i,
+                graph,
+                registrations,
+                &optimized.world_from_sensor,
+                params,
+            )?;
+            let names: Vec<&str> = witnesses.iter().map(|&j| name(j)).collect();
             let why = format!(
-                "confirmed by no loop, and its other matched pair{} ({}) place{} it elsewhere",
-                if plural { "s" } else { "" },
-                name_list(&against),
-                if plural { "" } else { "s" },
+                "confirmed by no loop, and its pairs with {}, none of them kept, agree on one \
+                 place {off_m:.1} m away, more than agree with the one it gives",
+                name_list(&names)
             );
             Some((i, lone, why))
         })
         .collect()
+}
+
+/// Step 8's second test, for sensor `i` held by one kept edge: its pairs that are no edge
+/// (`ambiguous`, or below `min_score`) with a placed sensor j each give i a place, j's placement
+/// composed with the answer. A pair whose answer or one of its alternatives is within
+/// `decision.distinct_m` and `distinct_deg` of i's placement vouches for it (so does the kept
+/// edge); the others vote for their answer. Returns the largest group of those answers that
+/// agree with one of them (the partners, and how far that one is from i's placement [m]) when it
+/// has at least `map.leaf_witnesses` members and more than vouch for i. (On the simulated tilted
+/// yujin-office site of 20 sensors, seed 3, two leaves were placed 15.5 m and 23.3 m off by
+/// their one matched pair, while three ambiguous pairs of each agreed on the truth within 1 cm.)
+fn outvoted_elsewhere(
+    i: usize,
+    graph: &Graph,
+    registrations: &[PairRegistration],
+    world_from_sensor: &[Option<Pose2>],
+    params: &SiteParams,
+) -> Option<(Vec<usize>, f64)> {
+    let min = params.map.leaf_witnesses;
+    let decision = &params.register.decision;
+    let place = world_from_sensor[i]?;
+    if min == 0 {
+        return None;
+    }
+    let mut vouching = 1;
+    let mut elsewhere: Vec<(usize, Pose2)> = Vec::new();
+    for (r, pair) in registrations.iter().enumerate() {
+        if graph.edge_of[r].is_some() || (pair.a != i && pair.b != i) {
+            continue;
+        }
+        let reg = &pair.registration;
+        let j = if pair.a == i { pair.b } else { pair.a };
+        let (Some(world_from_j), Some(answer)) = (world_from_sensor[j], reg.a_from_b) else {
+            continue;
+        };
+        let place_of_i = |a_from_b: Pose2| {
+            if pair.b == i {
+                world_from_j * a_from_b
+            } else {
+                world_from_j * a_from_b.inverse()
+            }
+        };
+        let vouches = std::iter::once(answer)
+            .chain(reg.alternatives.iter().map(|alt| alt.a_from_b))
+            .any(|p| !decision.distinct(&place_of_i(p), &place));
+        if vouches {
+            vouching += 1;
+        } else {
+            elsewhere.push((j, place_of_i(answer)));
+        }
+    }
+    let mut best: Option<(Vec<usize>, f64)> = None;
+    for (_, q) in &elsewhere {
+        let group: Vec<usize> = elsewhere
+            .iter()
+            .filter(|(_, p)| !decision.distinct(p, q))
+            .map(|&(j, _)| j)
+            .collect();
+        if best.as_ref().is_none_or(|(b, _)| group.len() > b.len()) {
+            best = Some((group, q.distance_to(&place).0));
+        }
+    }
+    best.filter(|(group, _)| group.len() >= min && group.len() > vouching)
 }
 
 /// When no kept pair links the reference to anything while other sensors are linked among

@@ -410,7 +410,8 @@ impl DecisionParams {
         check_closed("decision.passer_by_m", self.passer_by_m, 0.0, 10.0)
     }
 
-    fn distinct(&self, p: &Pose2, q: &Pose2) -> bool {
+    /// True when `p` and `q` are farther apart than `distinct_m` or `distinct_deg`.
+    pub(crate) fn distinct(&self, p: &Pose2, q: &Pose2) -> bool {
         let (dt, dr) = p.distance_to(q);
         dt > self.distinct_m || dr > self.distinct_deg.to_radians()
     }

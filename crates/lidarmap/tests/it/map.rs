@@ -78,6 +78,16 @@ fn misplaced(result: &MapResult, sim: &SimulatedSite) -> Vec<String> {
         .collect()
 }
 
+/// How many sensors the map placed.
+fn placed(result: &MapResult) -> usize {
+    result
+        .map
+        .placements
+        .iter()
+        .filter(|p| p.world_from_sensor.is_some())
+        .count()
+}
+
 /// The pairs and warnings, for failure messages.
 fn explain(result: &MapResult) -> String {
     let pairs: Vec<String> = result
@@ -213,13 +223,7 @@ fn an_isolated_reference_names_a_sensor_that_would_place_the_rest() {
     let mut lonely = sim.clone();
     lonely.site.reference = sim.site.sensors.len() - 1;
     let result = build(&lonely);
-    let placed = result
-        .map
-        .placements
-        .iter()
-        .filter(|p| p.world_from_sensor.is_some())
-        .count();
-    assert_eq!(placed, 1, "{}", explain(&result));
+    assert_eq!(placed(&result), 1, "{}", explain(&result));
     let warning = result
         .warnings
         .first()
@@ -460,6 +464,13 @@ fn when_the_rounds_of_cutting_run_out_what_lies_beyond_the_last_cuts_is_not_plac
     assert_eq!(bad.len(), 1, "{bad:#?}");
 }
 
+/// The office's north, asserted not placed: its note.
+fn north_not_placed(result: &MapResult) -> &str {
+    let north = &result.map.placements[1];
+    assert_eq!(north.world_from_sensor, None, "{}", explain(result));
+    north.note.as_deref().unwrap_or("")
+}
+
 #[test]
 fn a_leaf_whose_own_pairs_disagree_is_not_placed() {
     // North keeps two matched pairs, both wrong and by different amounts (west – north 1 m and
@@ -472,9 +483,7 @@ fn a_leaf_whose_own_pairs_disagree_is_not_placed() {
     let doctored = with_wrong_pairs(registrations, 1, &[west_north, north_east]);
     let unchecked = |site: &mut Site| site.params.map.verify.enabled = false;
     let result = assemble_office(&doctored, unchecked);
-    let north = &result.map.placements[1];
-    assert_eq!(north.world_from_sensor, None, "{}", explain(&result));
-    let note = north.note.as_deref().unwrap_or("");
+    let note = north_not_placed(&result);
     assert!(
         note.contains("is confirmed by no loop, and its other matched pair ("),
         "{note}"
@@ -504,6 +513,69 @@ fn a_leaf_whose_own_pairs_disagree_is_not_placed() {
         note.starts_with("placed through one pair (west) only"),
         "{note}"
     );
+}
+
+/// The office's pairs with north held by west – north alone, 1 m and 10° off, and its pairs
+/// with east and south `ambiguous` at their (right) answers.
+fn north_held_by_one_wrong_pair_against_two_ambiguous() -> Vec<lidarmap::map::PairRegistration> {
+    let west_north = ((0, 1), Pose2::new(1.0, 0.0, 10f64.to_radians()));
+    let mut doctored = with_wrong_pairs(&office().2, 1, &[west_north]);
+    for (r, honest) in doctored.iter_mut().zip(&office().2) {
+        if (r.a, r.b) == (1, 2) || (r.a, r.b) == (1, 3) {
+            r.registration = honest.registration.clone();
+            r.registration.status = Status::Ambiguous;
+        }
+    }
+    doctored
+}
+
+#[test]
+fn a_leaf_whose_other_pairs_agree_on_a_place_elsewhere_is_not_placed() {
+    // North's one matched pair (west – north) is wrong; its pairs with east and south are
+    // ambiguous, no edge, but both answer the truth. The free-space check is off, so only the
+    // count of witnesses decides.
+    let (sim, _, registrations) = office();
+    let doctored = north_held_by_one_wrong_pair_against_two_ambiguous();
+    let witnesses = |n: usize| {
+        move |site: &mut Site| {
+            site.params.map.verify.enabled = false;
+            site.params.map.leaf_witnesses = n;
+        }
+    };
+    // Two witnesses against one pair: north is not placed, and the note names them.
+    let result = assemble_office(&doctored, witnesses(2));
+    let note = north_not_placed(&result);
+    assert!(
+        note.contains("its pairs with east, south, none of them kept, agree on one place 1."),
+        "{note}"
+    );
+    let bad = misplaced(&result, sim);
+    assert_eq!(bad.len(), 1, "{bad:#?}");
+    // The default asks for three: two ambiguous pairs do not outweigh the matched one, which
+    // places north where it says, warned as unverified.
+    let result = assemble_office(&doctored, witnesses(3));
+    let north = placement_errors(&result.map, result.reference, &sim.world_from_sensor)[1];
+    assert!(north.is_some_and(|(dt, _)| dt > 0.9), "{north:?}");
+    // Nor do they when one of them gives north's place as an alternative: it vouches for that
+    // place, and one witness is left against two.
+    let mut vouched = doctored.clone();
+    let west_from_north = doctored[0].registration.a_from_b.unwrap();
+    let west_from_east = registrations[1].registration.a_from_b.unwrap();
+    assert_eq!((registrations[1].a, registrations[1].b), (0, 2));
+    let north_east = vouched.iter_mut().find(|r| (r.a, r.b) == (1, 2)).unwrap();
+    let alternative = lidarmap::register::Alternative {
+        a_from_b: west_from_north.inverse() * west_from_east,
+        score: 0.2,
+        overlap: 0.2,
+        violation_ratio: 0.0,
+    };
+    north_east.registration.alternatives = vec![alternative];
+    let result = assemble_office(&vouched, witnesses(1));
+    let north = placement_errors(&result.map, result.reference, &sim.world_from_sensor)[1];
+    assert!(north.is_some_and(|(dt, _)| dt > 0.9), "{north:?}");
+    // With 0 the test is off.
+    let result = assemble_office(&doctored, witnesses(0));
+    assert!(result.map.placements[1].world_from_sensor.is_some());
 }
 
 #[test]
@@ -1057,13 +1129,6 @@ fn a_conflict_that_many_pairs_outvote_is_warned_about_and_cuts_nothing() {
     let mut strict = site_params.clone();
     strict.map.verify.outvoting_confirmations = 1_000_000_000;
     let cut = assemble(&sim.site, &sim.scans, &prepared, &pairs, &strict).unwrap();
-    let placed = |r: &MapResult| {
-        r.map
-            .placements
-            .iter()
-            .filter(|p| p.world_from_sensor.is_some())
-            .count()
-    };
     assert!(!warned(&cut));
     assert!(placed(&cut) < 40, "{} placed", placed(&cut));
 }
@@ -1184,4 +1249,55 @@ fn a_pair_region_takes_in_both_errors_and_the_first_ones_yaw_over_the_distance()
     assert!((region.radius_m - expected).abs() < 1e-9, "{region:?}");
     assert_eq!(region.turn_deg, 15.0);
     assert!(pair_region(rough(0.0, 0.0, 0.0, 1.0, 15.0), None).is_none());
+}
+
+#[test]
+fn tilted_leaves_whose_ambiguous_pairs_agree_elsewhere_are_not_placed_on_a_real_floor_map() {
+    // The tilted 20-sensor site in the real yujin-office map of `bench map --seed 3`: two
+    // sensors, s13 and s19, are held by one matched pair each that puts them 15.5 m and 23.3 m
+    // off, and nothing in any sensor's free space says otherwise (tilted beams end on the floor);
+    // three ambiguous pairs of each agree on the truth.
+    let Some(data) = crate::data_dir() else {
+        return;
+    };
+    let sites = lidarmap::eval::map_sites(
+        Some(&data),
+        &lidarmap::eval::MapSiteParams {
+            sizes: vec![20],
+            seed: 3,
+            worlds: vec!["yujin-office".into()],
+            tilted: true,
+            ..Default::default()
+        },
+    );
+    let sim = &sites[0].sim;
+    let params = sim.site.params.clone();
+    let prepared = prepare_scans(&sim.site, &sim.scans, &params.register);
+    let registrations = register_pairs(&prepared, &params.register, &[], &no_progress).unwrap();
+    let map = |leaf_witnesses: usize| {
+        let mut site = sim.site.clone();
+        site.params.map.leaf_witnesses = leaf_witnesses;
+        assemble(&site, &sim.scans, &prepared, &registrations, &site.params).unwrap()
+    };
+    let far_off = |result: &MapResult| -> Vec<String> {
+        let errors = placement_errors(&result.map, result.reference, &sim.world_from_sensor);
+        (0..errors.len())
+            .filter(|&i| errors[i].is_some_and(|(dt, _)| dt > 1.0))
+            .map(|i| result.map.placements[i].name.clone())
+            .collect()
+    };
+    let without = map(0);
+    assert_eq!(far_off(&without), ["s13", "s19"], "{}", explain(&without));
+    let with = map(3);
+    assert!(far_off(&with).is_empty(), "{}", explain(&with));
+    for name in ["s13", "s19"] {
+        let p = with.map.placements.iter().find(|p| p.name == name).unwrap();
+        assert_eq!(p.world_from_sensor, None);
+        let note = p.note.as_deref().unwrap_or("");
+        assert!(
+            note.contains("none of them kept, agree on one place"),
+            "{note}"
+        );
+    }
+    assert_eq!(placed(&with), placed(&without) - 2);
 }
