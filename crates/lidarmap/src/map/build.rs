@@ -35,7 +35,8 @@
 //! 8. A leaf its own pairs contradict is not placed (automatic tree only): a sensor held by one
 //!    kept pair, with no loop through it, while another matched pair of it was dropped for
 //!    placing it elsewhere, or while `leaf_witnesses` of its pairs that are no edge (ambiguous
-//!    ones, by their answers) agree on one place elsewhere, more than give it its place. When that leaf is the reference, which cannot be left out, steps 4–8
+//!    ones, by their answers) agree on one place elsewhere, more than give it its place. When
+//!    that leaf is the reference, which cannot be left out, steps 4–8
 //!    run again with its kept pair set aside, and the map that more pairs of placed sensors
 //!    confirm is kept; when that is the first and no sensor but the kept pair's partner confirms
 //!    the reference where it is, nothing else is placed in the reference's frame.
@@ -812,27 +813,30 @@ fn outvoted_elsewhere(
                 world_from_j * a_from_b.inverse()
             }
         };
-        let vouches = std::iter::once(answer)
-            .chain(reg.alternatives.iter().map(|alt| alt.a_from_b))
-            .any(|p| !decision.distinct(&place_of_i(p), &place));
+        let given = place_of_i(answer);
+        let vouches = !decision.distinct(&given, &place)
+            || reg
+                .alternatives
+                .iter()
+                .any(|alt| !decision.distinct(&place_of_i(alt.a_from_b), &place));
         if vouches {
             vouching += 1;
         } else {
-            elsewhere.push((j, place_of_i(answer)));
+            elsewhere.push((j, given));
         }
     }
-    let mut best: Option<(Vec<usize>, f64)> = None;
-    for (_, q) in &elsewhere {
-        let group: Vec<usize> = elsewhere
+    // The answer most others agree with (the first of equals), and those others.
+    let agreeing = |q: Pose2| {
+        elsewhere
             .iter()
-            .filter(|(_, p)| !decision.distinct(p, q))
-            .map(|&(j, _)| j)
-            .collect();
-        if best.as_ref().is_none_or(|(b, _)| group.len() > b.len()) {
-            best = Some((group, q.distance_to(&place).0));
-        }
-    }
-    best.filter(|(group, _)| group.len() >= min && group.len() > vouching)
+            .filter(move |(_, p)| !decision.distinct(p, &q))
+    };
+    let &(_, q) = elsewhere
+        .iter()
+        .rev()
+        .max_by_key(|(_, q)| agreeing(*q).count())?;
+    let group: Vec<usize> = agreeing(q).map(|&(j, _)| j).collect();
+    (group.len() >= min && group.len() > vouching).then(|| (group, q.distance_to(&place).0))
 }
 
 /// When no kept pair links the reference to anything while other sensors are linked among

@@ -2383,6 +2383,18 @@ mod tests {
         assert!(near_truth(&rescued), "{rescued:?} vs {truth:?}");
     }
 
+    /// Pair `index` of the simulated pairs without real maps drawn with `sim`, asserted to be
+    /// from `source`.
+    fn drawn_pair(
+        sim: crate::eval::SimPairParams,
+        index: usize,
+        source: &str,
+    ) -> crate::eval::EvalPair {
+        let pair = crate::eval::sim_pairs(None, &sim).swap_remove(index);
+        assert_eq!(pair.source, source);
+        pair
+    }
+
     /// Pair `index` of the simulated pairs without real maps drawn with `sim`, from `source`:
     /// `matched` within 5 cm and 0.5° with the defaults. Returns its outcome once `without` has
     /// changed them.
@@ -2392,10 +2404,8 @@ mod tests {
         source: &str,
         without: impl FnOnce(&mut RegisterParams),
     ) -> crate::eval::Outcome {
-        use crate::eval::{evaluate, sim_pairs};
-        let pairs = sim_pairs(None, &sim);
-        let pair = &pairs[index];
-        assert_eq!(pair.source, source);
+        use crate::eval::evaluate;
+        let pair = &drawn_pair(sim, index, source);
         let mut params = RegisterParams::default();
         let found = evaluate(pair, &params, None);
         assert_eq!(found.status, Status::Matched, "{found:?}");
@@ -2459,15 +2469,13 @@ mod tests {
         // dead ends of the bundled L corridor, sharing nothing. The ends look alike; the
         // answer that lays one on the other, 17.6 m off, puts the door frames near each end a
         // few decimetres into the other's free space: within the violation ratio, but wall.
-        use crate::eval::{evaluate, sim_pairs};
+        use crate::eval::evaluate;
         let sim = crate::eval::SimPairParams {
             tilted: true,
             seed: 1,
             ..Default::default()
         };
-        let pairs = sim_pairs(None, &sim);
-        let pair = &pairs[27];
-        assert_eq!(pair.source, "l-corridor");
+        let pair = &drawn_pair(sim, 27, "l-corridor");
         assert_eq!(pair.overlap, 0.0);
         let found = evaluate(pair, &RegisterParams::default(), None);
         assert_ne!(found.status, Status::Matched, "{found:?}");
